@@ -1,0 +1,263 @@
+//! The four frequency bands: patch sizes and the wavenumber rings that split the spectrum.
+//!
+//! Band `b` is a periodic patch of side `L_b = L_0 / r^b` sampled on an `N_b x N_b` grid, so
+//! its wavenumber lattice has spacing `dk_b = 2 pi / L_b`. The default ratio `r = 5.23` is
+//! not an integer, so the four tile periods never line up (their least common multiple is
+//! astronomically long) and no tiling pattern is visible.
+//!
+//! # The ring split
+//!
+//! Each band owns one ring `k_min_b <= |k| < k_max_b` of the wavenumber plane, and the rings
+//! tile `[0, k_max_last)` with no gap and no overlap, so no mode is counted twice and none
+//! between bands is lost:
+//!
+//! ```text
+//! top_b      = (N_b / 2 - 1) dk_b        largest radius inside band b's non-Nyquist square
+//! low_b      = 2 dk_b                    smallest radius band b resolves as a ring
+//! k_max_b    = k_min_(b+1) = sqrt(top_b * low_(b+1))    (geometric mean)
+//! k_min_0    = 0,  k_max_last = top_last
+//! ```
+//!
+//! With N = 128 and r = 5.23 each boundary sits at 26 `dk` of the coarser band and 5 `dk` of
+//! the finer one. A valid layout needs `top_b > low_(b+1)`, that is `N_b / 2 - 1 > 2 r`
+//! (N >= 32 at the default ratio); [`BandConfig::layout`] checks it. Because every ring lies
+//! strictly inside `|m|, |n| < N/2`, the Nyquist row and column never carry energy: their
+//! mode `-N/2` would be its own mirror and could not be given a Hermitian partner, so it is
+//! left at zero explicitly.
+
+use serde::{Deserialize, Serialize};
+use std::f64::consts::TAU;
+
+/// FFT sizes per band: one for all, or one each.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum BandSizes {
+    /// The same N for every band.
+    All(usize),
+    /// N for each band, finest last.
+    Each(Vec<usize>),
+}
+
+/// How the spectrum is split into bands (the `[bands]` table of a scene).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BandConfig {
+    /// Number of bands, 1 to 4.
+    #[serde(default = "default_count")]
+    pub count: usize,
+    /// Side of the largest patch (band 0), m.
+    #[serde(default = "default_patch")]
+    pub largest_patch_m: f64,
+    /// Ratio between successive patch sizes (not an integer).
+    #[serde(default = "default_ratio")]
+    pub ratio: f64,
+    /// FFT size per band (powers of two, 16 to 1024).
+    #[serde(default = "default_sizes")]
+    pub n: BandSizes,
+}
+
+fn default_count() -> usize {
+    4
+}
+fn default_patch() -> f64 {
+    1024.0
+}
+fn default_ratio() -> f64 {
+    5.23
+}
+fn default_sizes() -> BandSizes {
+    BandSizes::All(128)
+}
+
+impl Default for BandConfig {
+    fn default() -> Self {
+        BandConfig {
+            count: default_count(),
+            largest_patch_m: default_patch(),
+            ratio: default_ratio(),
+            n: default_sizes(),
+        }
+    }
+}
+
+/// One band of a resolved layout.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct BandSpec {
+    /// Band index, 0 = largest patch.
+    pub index: usize,
+    /// Patch side, m.
+    pub patch_m: f64,
+    /// FFT size (grid is n x n).
+    pub n: usize,
+    /// Inner ring radius, rad/m (inclusive).
+    pub k_min: f64,
+    /// Outer ring radius, rad/m (exclusive).
+    pub k_max: f64,
+}
+
+impl BandSpec {
+    /// Lattice spacing `2 pi / L`, rad/m.
+    pub fn dk(&self) -> f64 {
+        TAU / self.patch_m
+    }
+
+    /// Grid spacing `L / N`, m.
+    pub fn dx(&self) -> f64 {
+        self.patch_m / self.n as f64
+    }
+
+    /// Whether the lattice mode `(m, n)` (integer wavenumbers) belongs to this band's ring.
+    /// The DC mode and the Nyquist row and column never do.
+    pub fn contains(&self, m: i32, n: i32) -> bool {
+        let half = (self.n / 2) as i32;
+        if (m == 0 && n == 0) || m.abs() >= half || n.abs() >= half {
+            return false;
+        }
+        let k = self.dk() * ((m * m + n * n) as f64).sqrt();
+        k >= self.k_min && k < self.k_max
+    }
+
+    /// The signed integer wavenumber of FFT index `i` (0..N/2 then -N/2..0).
+    pub fn freq_index(&self, i: usize) -> i32 {
+        if i < self.n / 2 {
+            i as i32
+        } else {
+            i as i32 - self.n as i32
+        }
+    }
+}
+
+/// A layout could not be built; the message names the field and its value.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("bands.{field} = {value}: {reason}")]
+pub struct BandError {
+    /// The offending field.
+    pub field: &'static str,
+    /// Its value, as written.
+    pub value: String,
+    /// What is wrong with it.
+    pub reason: String,
+}
+
+impl BandConfig {
+    /// The FFT size of band `b`.
+    pub fn size(&self, b: usize) -> usize {
+        match &self.n {
+            BandSizes::All(n) => *n,
+            BandSizes::Each(v) => v.get(b).copied().unwrap_or(0),
+        }
+    }
+
+    /// Resolves patch sizes and rings, checking every parameter.
+    pub fn layout(&self) -> Result<Vec<BandSpec>, BandError> {
+        let err = |field, value: String, reason: &str| Err(BandError { field, value, reason: reason.into() });
+        if !(1..=4).contains(&self.count) {
+            return err("count", self.count.to_string(), "must be 1 to 4");
+        }
+        if !(self.largest_patch_m.is_finite() && self.largest_patch_m > 0.0 && self.largest_patch_m <= 1e6) {
+            return err(
+                "largest_patch_m",
+                self.largest_patch_m.to_string(),
+                "must be a positive finite length up to 1e6 m",
+            );
+        }
+        if !(self.ratio.is_finite() && self.ratio > 1.5 && self.ratio < 20.0) {
+            return err("ratio", self.ratio.to_string(), "must be between 1.5 and 20");
+        }
+        if self.ratio.fract() == 0.0 {
+            return err("ratio", self.ratio.to_string(), "must not be an integer (the tiles would line up)");
+        }
+        if let BandSizes::Each(v) = &self.n {
+            if v.len() != self.count {
+                return err("n", format!("{v:?}"), &format!("must list one size per band ({})", self.count));
+            }
+        }
+        for b in 0..self.count {
+            let n = self.size(b);
+            if !(n.is_power_of_two() && (16..=1024).contains(&n)) {
+                return err("n", n.to_string(), "must be a power of two from 16 to 1024");
+            }
+        }
+        let patch = |b: usize| self.largest_patch_m / self.ratio.powi(b as i32);
+        let top = |b: usize| ((self.size(b) / 2) as f64 - 1.0) * TAU / patch(b);
+        let low = |b: usize| 2.0 * TAU / patch(b);
+        let mut specs = Vec::with_capacity(self.count);
+        let mut k_min = 0.0;
+        for b in 0..self.count {
+            let k_max = if b + 1 < self.count {
+                if top(b) <= low(b + 1) {
+                    return err(
+                        "n",
+                        self.size(b).to_string(),
+                        "is too small for the ratio: band rings would leave a gap (need N/2 - 1 > 2 ratio)",
+                    );
+                }
+                (top(b) * low(b + 1)).sqrt()
+            } else {
+                top(b)
+            };
+            specs.push(BandSpec { index: b, patch_m: patch(b), n: self.size(b), k_min, k_max });
+            k_min = k_max;
+        }
+        Ok(specs)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn rings_tile_the_covered_range() {
+        let specs = BandConfig::default().layout().unwrap();
+        assert_eq!(specs.len(), 4);
+        assert_eq!(specs[0].k_min, 0.0);
+        for w in specs.windows(2) {
+            assert_eq!(w[0].k_max, w[1].k_min, "gap or overlap between rings");
+            assert!(w[1].k_min >= 2.0 * w[1].dk() - 1e-12);
+        }
+        // Every lattice mode of every band is in at most one ring when mapped to a
+        // continuous k; and the rings are inside the non-Nyquist square.
+        for s in &specs {
+            assert!(s.k_max <= (s.n as f64 / 2.0 - 1.0) * s.dk() + 1e-9);
+        }
+    }
+
+    #[test]
+    fn no_mode_is_counted_twice_and_none_is_lost() {
+        // For any continuous |k| in the covered range exactly one ring claims it.
+        let specs = BandConfig::default().layout().unwrap();
+        let top = specs.last().unwrap().k_max;
+        for i in 1..10_000 {
+            let k = top * i as f64 / 10_000.0;
+            let owners = specs.iter().filter(|s| k >= s.k_min && k < s.k_max).count();
+            assert_eq!(owners, 1, "k = {k} has {owners} owners");
+        }
+    }
+
+    #[test]
+    fn nyquist_and_dc_are_never_in_a_ring() {
+        let s = BandConfig::default().layout().unwrap()[2];
+        let h = (s.n / 2) as i32;
+        assert!(!s.contains(0, 0));
+        for j in -h..h {
+            assert!(!s.contains(-h, j) && !s.contains(j, -h));
+        }
+    }
+
+    #[test]
+    fn bad_layouts_name_the_field() {
+        let mut c = BandConfig { ratio: 5.0, ..Default::default() };
+        assert_eq!(c.layout().unwrap_err().field, "ratio");
+        c.ratio = 5.23;
+        c.n = BandSizes::All(100);
+        let e = c.layout().unwrap_err();
+        assert_eq!(e.to_string(), "bands.n = 100: must be a power of two from 16 to 1024");
+        c.n = BandSizes::All(16);
+        assert!(c.layout().unwrap_err().reason.contains("gap"));
+        c.n = BandSizes::Each(vec![128, 64]);
+        assert_eq!(c.layout().unwrap_err().field, "n");
+        c.largest_patch_m = f64::NAN;
+        assert_eq!(c.layout().unwrap_err().field, "largest_patch_m");
+    }
+}

@@ -1,0 +1,255 @@
+//! Scene files (TOML): the world a server runs, validated field by field.
+//!
+//! ```toml
+//! name = "Open ocean"
+//! [world]
+//! seed = 20190318
+//! depth_m = inf          # or a depth in metres; omitted = deep water
+//! choppiness = 1.0
+//! [[world.spectra]]      # one to four JONSWAP components, summed
+//! label = "wind sea"
+//! wind_speed_mps = 10.0
+//! wind_dir_rad = 0.3
+//! fetch_m = 150000.0
+//! gamma = 3.3            # default 3.3
+//! amplitude = 1.0        # default 1
+//! lowpass_k = 40.0       # optional, rad/m
+//! spreading = { model = "hasselmann", swell = 0.0 }
+//! [world.bands]          # all optional
+//! count = 4
+//! largest_patch_m = 1024.0
+//! ratio = 5.23
+//! n = 128                # or [256, 128, 128, 64]
+//! ```
+//!
+//! Unknown keys are errors. Every invalid value gives a [`SceneError`] that names the field
+//! and the value (`world.spectra[0].fetch_m = -5: ...`); nothing here panics on bad input.
+
+use std::path::Path;
+
+use serde::{Deserialize, Serialize};
+
+use crate::world::WorldParams;
+
+/// A scene: a named world.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Scene {
+    /// Display name.
+    pub name: String,
+    /// Free text.
+    #[serde(default)]
+    pub description: String,
+    /// The sea.
+    pub world: WorldParams,
+}
+
+/// Why a scene could not be used.
+#[derive(Debug, thiserror::Error)]
+pub enum SceneError {
+    /// The file could not be read.
+    #[error("{path}: {source}")]
+    Io {
+        /// The path.
+        path: String,
+        /// The I/O error.
+        source: std::io::Error,
+    },
+    /// The file is not valid TOML for a scene (syntax, unknown key, wrong type).
+    #[error("{origin}: {message}")]
+    Parse {
+        /// Where the text came from.
+        origin: String,
+        /// The parser's message (it names the key and the position).
+        message: String,
+    },
+    /// A value is out of its valid range.
+    #[error("{origin}: {field} = {value}: {reason}")]
+    Invalid {
+        /// Where the text came from.
+        origin: String,
+        /// Dotted path of the field.
+        field: String,
+        /// The value as read.
+        value: String,
+        /// What is wrong.
+        reason: String,
+    },
+}
+
+impl SceneError {
+    /// The dotted field path of an [`SceneError::Invalid`] error.
+    pub fn field(&self) -> Option<&str> {
+        match self {
+            SceneError::Invalid { field, .. } => Some(field),
+            _ => None,
+        }
+    }
+}
+
+/// Reads and validates a scene file.
+pub fn load(path: impl AsRef<Path>) -> Result<Scene, SceneError> {
+    let path = path.as_ref();
+    let text =
+        std::fs::read_to_string(path).map_err(|source| SceneError::Io { path: path.display().to_string(), source })?;
+    parse(&text, &path.display().to_string())
+}
+
+/// Parses and validates scene text; `origin` names it in errors.
+pub fn parse(text: &str, origin: &str) -> Result<Scene, SceneError> {
+    let mut scene: Scene = toml::from_str(text)
+        .map_err(|e| SceneError::Parse { origin: origin.into(), message: e.to_string().trim_end().to_string() })?;
+    validate_world(&mut scene.world).map_err(|(field, value, reason)| SceneError::Invalid {
+        origin: origin.into(),
+        field,
+        value,
+        reason,
+    })?;
+    Ok(scene)
+}
+
+type FieldError = (String, String, String);
+
+fn check(ok: bool, field: impl Into<String>, value: f64, reason: &str) -> Result<(), FieldError> {
+    if ok {
+        Ok(())
+    } else {
+        Err((field.into(), fmt_value(value), reason.into()))
+    }
+}
+
+fn fmt_value(v: f64) -> String {
+    if v.is_nan() {
+        "NaN".into()
+    } else {
+        format!("{v}")
+    }
+}
+
+/// Validates (and normalises: an infinite depth becomes `None`) world parameters.
+pub fn validate_world(w: &mut WorldParams) -> Result<(), (String, String, String)> {
+    if let Some(d) = w.depth_m {
+        if d == f64::INFINITY {
+            w.depth_m = None;
+        } else {
+            check(
+                d.is_finite() && d >= 0.1,
+                "world.depth_m",
+                d,
+                "must be a depth of at least 0.1 m, or inf for deep water",
+            )?;
+        }
+    }
+    check(
+        w.choppiness.is_finite() && (0.0..=4.0).contains(&w.choppiness),
+        "world.choppiness",
+        w.choppiness,
+        "must be between 0 and 4",
+    )?;
+    if w.spectra.is_empty() || w.spectra.len() > 4 {
+        return Err((
+            "world.spectra".into(),
+            format!("{} entries", w.spectra.len()),
+            "must list one to four spectra".into(),
+        ));
+    }
+    for (i, s) in w.spectra.iter().enumerate() {
+        let f = |name: &str| format!("world.spectra[{i}].{name}");
+        check(
+            s.wind_speed_mps.is_finite() && (0.0..=100.0).contains(&s.wind_speed_mps),
+            f("wind_speed_mps"),
+            s.wind_speed_mps,
+            "must be between 0 and 100 m/s",
+        )?;
+        check(
+            s.wind_dir_rad.is_finite() && s.wind_dir_rad.abs() <= 1e3,
+            f("wind_dir_rad"),
+            s.wind_dir_rad,
+            "must be a finite angle in radians",
+        )?;
+        check(
+            s.fetch_m.is_finite() && s.fetch_m >= 1.0 && s.fetch_m <= 1e8,
+            f("fetch_m"),
+            s.fetch_m,
+            "must be a distance from 1 m to 1e8 m",
+        )?;
+        check(s.gamma.is_finite() && (1.0..=20.0).contains(&s.gamma), f("gamma"), s.gamma, "must be between 1 and 20")?;
+        check(
+            s.amplitude.is_finite() && (0.0..=100.0).contains(&s.amplitude),
+            f("amplitude"),
+            s.amplitude,
+            "must be between 0 and 100",
+        )?;
+        if let Some(k) = s.lowpass_k {
+            check(k.is_finite() && k > 0.0, f("lowpass_k"), k, "must be a positive wavenumber in rad/m")?;
+        }
+        s.spreading.validate().map_err(|(name, v)| {
+            (f(&format!("spreading.{name}")), fmt_value(v), "out of range (s: 0 to 1e4, swell: 0 to 1)".to_string())
+        })?;
+    }
+    w.layout().map_err(|e| (format!("world.bands.{}", e.field), e.value, e.reason))?;
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const GOOD: &str = r#"
+name = "t"
+[world]
+seed = 1
+choppiness = 1.0
+[[world.spectra]]
+wind_speed_mps = 10.0
+wind_dir_rad = 0.0
+fetch_m = 1e5
+"#;
+
+    #[test]
+    fn minimal_scene_parses_with_defaults() {
+        let s = parse(GOOD, "t").unwrap();
+        assert_eq!(s.world.spectra[0].gamma, 3.3);
+        assert_eq!(s.world.bands.count, 4);
+        assert_eq!(s.world.depth_m, None);
+        let deep = parse(&GOOD.replace("choppiness", "depth_m = inf\nchoppiness"), "t").unwrap();
+        assert_eq!(deep.world.depth_m, None);
+    }
+
+    fn invalid(text: &str) -> SceneError {
+        parse(text, "t").expect_err("should be rejected")
+    }
+
+    #[test]
+    fn errors_name_the_field_and_the_value() {
+        let e = invalid(&GOOD.replace("fetch_m = 1e5", "fetch_m = -5.0"));
+        assert_eq!(e.field(), Some("world.spectra[0].fetch_m"));
+        assert!(e.to_string().contains("world.spectra[0].fetch_m = -5"), "{e}");
+        let e = invalid(&GOOD.replace("wind_speed_mps = 10.0", "wind_speed_mps = nan"));
+        assert!(e.to_string().contains("wind_speed_mps = NaN"), "{e}");
+        let e = invalid(&GOOD.replace("choppiness = 1.0", "choppiness = inf"));
+        assert!(e.to_string().contains("world.choppiness = inf"), "{e}");
+        let e = invalid(&GOOD.replace("seed = 1", "seed = 1\ndepth_m = -2.0"));
+        assert_eq!(e.field(), Some("world.depth_m"));
+        let e = invalid(&format!("{GOOD}\n[world.bands]\nratio = 5.0\n"));
+        assert_eq!(e.field(), Some("world.bands.ratio"));
+        let e = invalid(
+            &GOOD.replace("fetch_m = 1e5", "fetch_m = 1e5\nspreading = { model = \"cos2s\", s = 5.0, swell = 3.0 }"),
+        );
+        assert_eq!(e.field(), Some("world.spectra[0].spreading.swell"));
+    }
+
+    #[test]
+    fn unknown_keys_and_types_are_parse_errors_naming_the_key() {
+        let e = invalid(&GOOD.replace("fetch_m", "fetchm"));
+        assert!(matches!(e, SceneError::Parse { .. }));
+        assert!(e.to_string().contains("fetchm"), "{e}");
+        let e = invalid(&GOOD.replace("seed = 1", "seed = \"one\""));
+        assert!(e.to_string().contains("seed"), "{e}");
+        let e = invalid(
+            &GOOD.replace("model", "x").replace("fetch_m = 1e5", "fetch_m = 1e5\nspreading = { model = \"sideways\" }"),
+        );
+        assert!(e.to_string().contains("sideways"), "{e}");
+        assert!(matches!(invalid("not toml ["), SceneError::Parse { .. }));
+    }
+}

@@ -1,0 +1,196 @@
+//! [`SeaState`]: the four cascades evaluated at one time, and every query on them.
+//!
+//! Bands are summed at query time: displacement, slopes and displacement derivatives add;
+//! second slope moments combine by the talk's rule
+//! `E[x^2] = E1[x^2] + E2[x^2] + 2 E1[x] E2[x]` (and `E[xy] = E1[xy] + E2[xy] + E1[x] E2[y] +
+//! E1[y] E2[x]`), which keeps them linear under filtering.
+
+use crate::bands::BandError;
+use crate::cascade::{BandFields, Cascade};
+use crate::height::{self, DisplacedSurface, HeightMethod, HeightQuery};
+use crate::sample::{Filter, Stencil};
+use crate::surface::WaterSurface;
+use crate::time::WorldTime;
+use crate::world::WorldParams;
+
+/// First and second slope moments at a point (summed over bands).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SlopeMoments {
+    /// `(E[sx], E[sy])`.
+    pub first: [f64; 2],
+    /// `(E[sx^2], E[sy^2], E[sx sy])`.
+    pub second: [f64; 3],
+}
+
+impl SlopeMoments {
+    /// The slope covariance `(var_x, var_y, cov_xy)` (the LEADR roughness).
+    pub fn covariance(&self) -> [f64; 3] {
+        let [mx, my] = self.first;
+        [self.second[0] - mx * mx, self.second[1] - my * my, self.second[2] - mx * my]
+    }
+}
+
+/// Counters of the work a sea has done (for plans and reports).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct SeaCounters {
+    /// Band evaluations (one evolution + four 2D transforms each).
+    pub band_updates: u64,
+    /// 2D inverse transforms run.
+    pub transforms: u64,
+}
+
+/// The sea at one world time.
+#[derive(Debug)]
+pub struct SeaState {
+    world: WorldParams,
+    cascades: Vec<Cascade>,
+    fields: Vec<BandFields>,
+    time: Option<WorldTime>,
+    filter: Filter,
+    counters: SeaCounters,
+}
+
+impl SeaState {
+    /// Builds the cascades of `world` (drawing every `h0`). Not yet evaluated.
+    pub fn new(world: WorldParams) -> Result<Self, BandError> {
+        let specs = world.layout()?;
+        let cascades: Vec<Cascade> = specs.iter().map(|s| Cascade::new(&world, *s)).collect();
+        let fields = cascades.iter().map(Cascade::new_fields).collect();
+        Ok(SeaState { world, cascades, fields, time: None, filter: Filter::Bilinear, counters: SeaCounters::default() })
+    }
+
+    /// Builds and evaluates at `t`.
+    pub fn at(world: WorldParams, t: WorldTime) -> Result<Self, BandError> {
+        let mut s = SeaState::new(world)?;
+        s.update(t);
+        Ok(s)
+    }
+
+    /// Evaluates every band at `t` (a no-op if already there).
+    pub fn update(&mut self, t: WorldTime) {
+        if self.time == Some(t) {
+            return;
+        }
+        for (c, f) in self.cascades.iter_mut().zip(self.fields.iter_mut()) {
+            c.evaluate(t, f);
+        }
+        self.counters.band_updates += self.cascades.len() as u64;
+        self.counters.transforms += 4 * self.cascades.len() as u64;
+        self.time = Some(t);
+    }
+
+    /// The time the fields hold (None before the first update).
+    pub fn time(&self) -> Option<WorldTime> {
+        self.time
+    }
+
+    /// The world parameters.
+    pub fn world(&self) -> &WorldParams {
+        &self.world
+    }
+
+    /// The cascades.
+    pub fn cascades(&self) -> &[Cascade] {
+        &self.cascades
+    }
+
+    /// The evaluated fields, one per band.
+    pub fn bands(&self) -> &[BandFields] {
+        &self.fields
+    }
+
+    /// Work counters.
+    pub fn counters(&self) -> SeaCounters {
+        self.counters
+    }
+
+    /// The reconstruction filter used by [`DisplacedSurface`] and [`WaterSurface`].
+    pub fn filter(&self) -> Filter {
+        self.filter
+    }
+
+    /// Sets the reconstruction filter of the trait queries.
+    pub fn set_filter(&mut self, filter: Filter) {
+        self.filter = filter;
+    }
+
+    /// Displacement `(Dx, Dy, h)` of the surface point that started at `(x, y)`, m.
+    pub fn displacement(&self, x: f64, y: f64, filter: Filter) -> [f64; 3] {
+        let mut d = [0.0; 3];
+        for f in &self.fields {
+            let v = Stencil::new(&f.spec, x, y, filter).apply(|i| f.displacement(i));
+            for k in 0..3 {
+                d[k] += v[k];
+            }
+        }
+        d
+    }
+
+    /// Displacement and its derivatives `(dDx/dx, dDy/dy, dDx/dy)`.
+    pub fn displacement_and_derivatives_with(&self, x: f64, y: f64, filter: Filter) -> ([f64; 3], [f64; 3]) {
+        let (mut d, mut j) = ([0.0; 3], [0.0; 3]);
+        for f in &self.fields {
+            let v = Stencil::new(&f.spec, x, y, filter).apply(|i| {
+                let [a, b, c] = f.displacement(i);
+                let [e, g, h] = f.derivatives(i);
+                [a, b, c, e, g, h]
+            });
+            for k in 0..3 {
+                d[k] += v[k];
+                j[k] += v[k + 3];
+            }
+        }
+        (d, j)
+    }
+
+    /// Slope `(dh/dx, dh/dy)` of the height field at the undisplaced point.
+    pub fn slope(&self, x: f64, y: f64, filter: Filter) -> [f64; 2] {
+        self.slope_moments(x, y, filter).first
+    }
+
+    /// Slope moments, each band's filtered, combined by the talk's rule.
+    pub fn slope_moments(&self, x: f64, y: f64, filter: Filter) -> SlopeMoments {
+        let mut m = SlopeMoments { first: [0.0; 2], second: [0.0; 3] };
+        for f in &self.fields {
+            let v = Stencil::new(&f.spec, x, y, filter).apply(|i| {
+                let [sx, sy] = f.slope(i);
+                [sx, sy, sx * sx, sy * sy, sx * sy]
+            });
+            let [mx, my] = m.first;
+            m.second[0] += v[2] + 2.0 * mx * v[0];
+            m.second[1] += v[3] + 2.0 * my * v[1];
+            m.second[2] += v[4] + mx * v[1] + my * v[0];
+            m.first = [mx + v[0], my + v[1]];
+        }
+        m
+    }
+
+    /// The Jacobian determinant of the summed horizontal displacement (`< 0`: folded).
+    pub fn jacobian(&self, x: f64, y: f64, filter: Filter) -> f64 {
+        let (_, [a, b, c]) = self.displacement_and_derivatives_with(x, y, filter);
+        (1.0 + a) * (1.0 + b) - c * c
+    }
+
+    /// The water height under the world point `(x, y)` at the current time.
+    pub fn height_at(&self, x: f64, y: f64, method: HeightMethod) -> HeightQuery {
+        height::height_at(self, x, y, method)
+    }
+}
+
+impl DisplacedSurface for SeaState {
+    fn displacement_and_derivatives(&self, x: f64, y: f64) -> ([f64; 3], [f64; 3]) {
+        self.displacement_and_derivatives_with(x, y, self.filter)
+    }
+
+    fn displacement(&self, x: f64, y: f64) -> [f64; 3] {
+        SeaState::displacement(self, x, y, self.filter)
+    }
+}
+
+impl WaterSurface for SeaState {
+    /// The robust query's height (finite always; unconverged answers are still the best
+    /// estimate found).
+    fn water_height(&self, x: f64, y: f64) -> f64 {
+        self.height_at(x, y, HeightMethod::robust()).height_m
+    }
+}

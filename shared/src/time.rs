@@ -1,0 +1,154 @@
+//! World time and phase reduction.
+//!
+//! # Time
+//!
+//! World time is an absolute count of **microseconds** from the world's epoch, carried as an
+//! `i64` ([`WorldTime`]). It is never stored as a float: an `f32` holding `1e9` seconds has a
+//! resolution of 64 s, and even an `f64` loses the microseconds past about 285 years.
+//!
+//! # Phases
+//!
+//! A wave of angular frequency `omega` has phase `omega * t`. At `t = 1e9` s that product is
+//! about `1e9` radians and a naive `f64` product carries an absolute error of about `1e-7`
+//! rad (an `f32` one is useless). Swell reduces phases **in turns, in `f64`, with an
+//! error-free product**: with `f = omega / (2 pi)` in cycles per second and
+//! `t = s + u` (whole seconds `s`, fraction `u`),
+//!
+//! ```text
+//! f * s = hi + lo        (hi = fl(f * s), lo = fma(f, s, -hi) exactly)
+//! turns = frac(frac(hi) + lo + f * u)
+//! ```
+//!
+//! `frac(hi)` is exact (an `f64` below `2^52` keeps all of its fractional bits), `lo` is
+//! exact, and `f * u < f`, so the result is the fractional part of the exact product
+//! `f * t` to a few `1e-16` turns, whatever `t` is (tested against an exact 128-bit
+//! rational evaluation at `t = 1e9` s). Only then is the phase turned into radians and fed to
+//! `sin`/`cos`, so `f32` kernels (the GPU) can take a phase in `[0, 1)` turns computed this
+//! way, or the same split of time.
+
+use serde::{Deserialize, Serialize};
+
+/// Microseconds per second.
+pub const MICROS_PER_SEC: i64 = 1_000_000;
+
+/// An absolute world time: microseconds since the world's epoch.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Default, Serialize, Deserialize)]
+pub struct WorldTime(pub i64);
+
+impl WorldTime {
+    /// The epoch itself.
+    pub const ZERO: WorldTime = WorldTime(0);
+
+    /// A time from whole microseconds.
+    pub const fn from_micros(micros: i64) -> Self {
+        WorldTime(micros)
+    }
+
+    /// A time from seconds, rounded to the nearest microsecond. Non-finite input gives
+    /// `None`; values beyond the `i64` range saturate.
+    pub fn from_secs_f64(secs: f64) -> Option<Self> {
+        if !secs.is_finite() {
+            return None;
+        }
+        // `as` saturates for out-of-range floats.
+        Some(WorldTime((secs * MICROS_PER_SEC as f64).round() as i64))
+    }
+
+    /// Whole microseconds since the epoch.
+    pub const fn as_micros(self) -> i64 {
+        self.0
+    }
+
+    /// Seconds since the epoch, as an `f64` (for display and for slow paths only: phases
+    /// must go through [`turns`]).
+    pub fn as_secs_f64(self) -> f64 {
+        let (s, u) = self.split();
+        s as f64 + u
+    }
+
+    /// `(whole seconds, fraction of a second in [0, 1))`, flooring towards minus infinity.
+    pub fn split(self) -> (i64, f64) {
+        let s = self.0.div_euclid(MICROS_PER_SEC);
+        let us = self.0.rem_euclid(MICROS_PER_SEC);
+        (s, us as f64 / MICROS_PER_SEC as f64)
+    }
+
+    /// This time plus a number of seconds (rounded to the microsecond, saturating).
+    pub fn add_secs(self, secs: f64) -> Self {
+        let d = WorldTime::from_secs_f64(secs).unwrap_or(WorldTime::ZERO);
+        WorldTime(self.0.saturating_add(d.0))
+    }
+}
+
+/// The fractional part of `freq_hz * t`, in turns in `[0, 1)`, accurate to a few `1e-16`
+/// for any representable time (see the module docs).
+pub fn turns(freq_hz: f64, t: WorldTime) -> f64 {
+    let (s, u) = t.split();
+    let s = s as f64; // exact below 2^53 s (285 million years)
+    let hi = freq_hz * s;
+    let lo = freq_hz.mul_add(s, -hi);
+    let r = (hi - hi.floor()) + lo + freq_hz * u;
+    r - r.floor()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The exact fractional part of `f * t_us / 1e6`, from the binary expansion of `f`,
+    /// in 128-bit integers (valid for `0 < f < 2^10` and `0 <= t_us < 2^50`).
+    fn exact_turns(f: f64, t_us: i64) -> f64 {
+        let bits = f.to_bits();
+        let exp = ((bits >> 52) & 0x7ff) as i64 - 1075;
+        let mant = ((bits & ((1u64 << 52) - 1)) | (1u64 << 52)) as i128;
+        assert!(exp < 0 && exp > -70, "exponent out of the test's range");
+        let num = mant * t_us as i128;
+        let den = 1_000_000i128 << (-exp) as u32;
+        (num.rem_euclid(den)) as f64 / den as f64
+    }
+
+    fn circular(a: f64, b: f64) -> f64 {
+        let d = (a - b).rem_euclid(1.0);
+        d.min(1.0 - d)
+    }
+
+    #[test]
+    fn phase_error_at_1e9_seconds_is_at_rounding_level() {
+        let t_us = 1_000_000_000i64 * MICROS_PER_SEC + 123_457;
+        let t = WorldTime(t_us);
+        let mut worst = 0.0f64;
+        for &omega in &[0.05, 0.31, 1.0, 2.7182818, 9.87, 31.4, 120.0] {
+            let f = omega / std::f64::consts::TAU;
+            let err = circular(turns(f, t), exact_turns(f, t_us));
+            worst = worst.max(err);
+        }
+        assert!(worst < 1e-13, "phase error {worst:e} turns exceeds 1e-13");
+    }
+
+    #[test]
+    fn naive_phase_is_wrong_at_1e9_seconds() {
+        // The failure the reduction exists to avoid: f32 time loses whole seconds.
+        let t_us = 1_000_000_000i64 * MICROS_PER_SEC + 500_000;
+        let f = 1.0 / std::f64::consts::TAU;
+        let naive = (f as f32 * (t_us as f32 / 1e6)).fract() as f64;
+        let err = circular(naive, exact_turns(f, t_us));
+        assert!(err > 1e-3, "expected the f32 phase to be visibly wrong, got {err:e}");
+    }
+
+    #[test]
+    fn negative_times_floor() {
+        let t = WorldTime(-1);
+        let (s, u) = t.split();
+        assert_eq!(s, -1);
+        assert!((u - 0.999_999).abs() < 1e-12);
+        let ph = turns(0.5, WorldTime(-2 * MICROS_PER_SEC));
+        assert!(ph.abs() < 1e-15 || (1.0 - ph).abs() < 1e-15);
+    }
+
+    #[test]
+    fn from_secs_rejects_nan_and_saturates() {
+        assert!(WorldTime::from_secs_f64(f64::NAN).is_none());
+        assert_eq!(WorldTime::from_secs_f64(1e30).unwrap().0, i64::MAX);
+        assert_eq!(WorldTime::from_secs_f64(1.5).unwrap().0, 1_500_000);
+    }
+}

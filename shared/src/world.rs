@@ -1,0 +1,51 @@
+//! World parameters: everything the sea is a function of, besides time.
+//!
+//! A [`WorldParams`] is what a server sends once in its Welcome and what every process of a
+//! grid shares. Two processes holding equal `WorldParams` compute the same sea.
+
+use serde::{Deserialize, Serialize};
+
+use crate::bands::{BandConfig, BandError, BandSpec};
+use crate::spectrum::Jonswap;
+
+/// The sea's parameters.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct WorldParams {
+    /// World seed of the counter-based hash.
+    pub seed: u64,
+    /// Water depth, m; `None` is deep water (an infinite depth).
+    pub depth_m: Option<f64>,
+    /// Choppiness `lambda` of the horizontal displacement (0 = pure heightfield).
+    pub choppiness: f64,
+    /// The summed spectra (typically wind sea + swell).
+    pub spectra: Vec<Jonswap>,
+    /// The band layout.
+    #[serde(default)]
+    pub bands: BandConfig,
+}
+
+impl WorldParams {
+    /// Depth as a number: `f64::INFINITY` for deep water.
+    pub fn depth(&self) -> f64 {
+        self.depth_m.unwrap_or(f64::INFINITY)
+    }
+
+    /// The resolved bands.
+    pub fn layout(&self) -> Result<Vec<BandSpec>, BandError> {
+        self.bands.layout()
+    }
+
+    /// The summed directional wavenumber spectrum `S(kx, ky)`, m^4.
+    pub fn s_k(&self, kx: f64, ky: f64) -> f64 {
+        let d = self.depth();
+        self.spectra.iter().map(|s| s.s_k(kx, ky, d)).sum()
+    }
+
+    /// The summed omnidirectional spectrum at wavenumber `k`, `S(w(k))`, with every
+    /// non-directional factor (m^2 s).
+    pub fn s_omega_at_k(&self, k: f64) -> f64 {
+        let d = self.depth();
+        self.spectra.iter().map(|s| s.s_omega_at_k(k, d)).sum()
+    }
+}
