@@ -23,6 +23,7 @@
 //! scaling and frequency order: see [`cascade`]. Time and phase reduction: see [`time`].
 
 pub mod bands;
+pub mod buoyancy;
 pub mod cascade;
 pub mod dispersion;
 pub mod hash;

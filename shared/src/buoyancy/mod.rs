@@ -1,0 +1,157 @@
+//! Buoyancy for Swell ships: sample the sea under the hull, fit a plane, spring the
+//! pose toward it; plus a force-based method for comparison and the sailing model.
+//!
+//! [`Ship::step`] is the server's per-ship tick: sail, sample the sea, fit the
+//! plane, take the target pose, spring toward it.
+
+pub mod analytic;
+pub mod eigen;
+pub mod floating;
+pub mod forces;
+pub mod hull;
+pub mod jerk;
+pub mod plane_fit;
+pub mod pose;
+pub mod rotation;
+pub mod sailing;
+pub mod spring;
+#[cfg(test)]
+pub(crate) mod test_util;
+
+pub use hull::{HullError, SampleLayout, ShipClass, GRAVITY, SEA_WATER_DENSITY};
+pub use jerk::rms_angular_jerk;
+pub use pose::{target_pose, Pose, TargetPose};
+pub use sailing::{SailParams, SailState, ShipInput};
+pub use spring::{PoseSpring, SpringParams};
+
+use crate::surface::WaterSurface;
+
+/// The true wind.
+#[derive(Debug, Clone, Copy, PartialEq, Default, serde::Deserialize)]
+pub struct Wind {
+    /// Wind speed (m/s).
+    pub speed: f64,
+    /// Direction the wind blows towards (rad from +x, counter-clockwise), the
+    /// convention of every scene and spectrum. (The sail model inside [`sailing`] works
+    /// with the direction it blows from, `dir + pi`.)
+    pub dir: f64,
+}
+
+/// One ship as the server simulates it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Ship {
+    /// The ship class (validated).
+    pub class: ShipClass,
+    /// Sailing performance.
+    pub sail_params: SailParams,
+    /// Spring tuning.
+    pub spring_params: SpringParams,
+    /// Authoritative position, heading and speed.
+    pub sail: SailState,
+    /// The sprung pose state.
+    pub spring: PoseSpring,
+    /// The pose after the last step.
+    pub pose: Pose,
+    /// The target pose of the last step.
+    pub target: Option<TargetPose>,
+    /// World time (s) of the last step.
+    pub time: f64,
+}
+
+impl Ship {
+    /// A ship of a validated `class` at rest, level at its equilibrium draft, at
+    /// `(x, y)` facing `heading`, with default sailing and spring parameters.
+    pub fn new(class: ShipClass, x: f64, y: f64, heading: f64) -> Result<Ship, HullError> {
+        class.validate()?;
+        let pose = Pose::level([x, y, -class.equilibrium_draft()], pose::wrap_angle(heading));
+        Ok(Ship {
+            class,
+            sail_params: SailParams::default(),
+            spring_params: SpringParams::default(),
+            sail: SailState { x, y, heading: pose.heading, speed: 0.0 },
+            spring: PoseSpring::at_rest(&pose),
+            pose,
+            target: None,
+            time: 0.0,
+        })
+    }
+
+    /// One tick of `dt` (s) ending at world time `t`, the instant `surface` is
+    /// frozen at: sail, sample the sea, fit the plane, target pose, spring. A `dt`
+    /// that is zero, negative or not finite changes nothing.
+    pub fn step(
+        &mut self,
+        dt: f64,
+        input: ShipInput,
+        wind: Wind,
+        surface: &(impl WaterSurface + ?Sized),
+        t: f64,
+    ) -> &Pose {
+        if !(dt.is_finite() && dt > 0.0) {
+            return &self.pose;
+        }
+        sailing::step(&mut self.sail, &self.sail_params, input, wind.speed, wind.dir + std::f64::consts::PI, dt);
+        let s = &self.sail;
+        let target = target_pose(&self.class, s.x, s.y, s.heading, surface, Some(&self.pose));
+        self.pose = self.spring.step(&target.pose, &self.spring_params, dt);
+        self.target = Some(target);
+        self.time = t;
+        &self.pose
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::analytic::{FlatSea, Swell, WaveSum};
+    use super::hull::tests::test_class;
+    use super::*;
+
+    const CALM: Wind = Wind { speed: 0.0, dir: 0.0 };
+
+    #[test]
+    fn settles_level_at_equilibrium_draft_on_a_flat_sea() {
+        let mut ship = Ship::new(test_class(), 50.0, -20.0, 1.0).expect("valid class");
+        ship.pose = Pose { position: [50.0, -20.0, 0.0], heading: 1.0, pitch: 0.1, roll: -0.08 };
+        ship.spring = PoseSpring::at_rest(&ship.pose);
+        for i in 1..=300 {
+            ship.step(0.1, ShipInput::default(), CALM, &FlatSea, i as f64 * 0.1);
+        }
+        let heave = ship.pose.position[2] + ship.class.equilibrium_draft();
+        assert!(heave.abs() < 1e-9, "heave + d_eq = {heave:e}, allowed 1e-9");
+        assert!(ship.pose.pitch.abs() < 1e-9 && ship.pose.roll.abs() < 1e-9, "not level: {:?}", ship.pose);
+        assert!((ship.time - 30.0).abs() < 1e-12, "time not recorded: {}", ship.time);
+    }
+
+    #[test]
+    fn ship_step_is_size_independent_for_a_constant_target() {
+        for hz in [30.0, 10.0, 1.0, 0.5] {
+            let dt = 1.0 / hz;
+            let run = |n: usize, h: f64| {
+                let mut ship = Ship::new(test_class(), 0.0, 0.0, 0.0).expect("valid");
+                ship.spring =
+                    PoseSpring::at_rest(&Pose { position: [0.0, 0.0, 1.0], heading: 0.0, pitch: 0.2, roll: 0.1 });
+                (0..n).for_each(|_| _ = ship.step(h, ShipInput::default(), CALM, &FlatSea, 0.0));
+                ship.pose
+            };
+            let (a, b) = (run(20, dt), run(2, 10.0 * dt));
+            let err = (a.position[2] - b.position[2]).abs().max((a.pitch - b.pitch).abs()).max((a.roll - b.roll).abs());
+            assert!(err < 1e-9, "{hz} Hz: 20 x dt vs 2 x 10 dt differ by {err:e}, allowed 1e-9");
+        }
+    }
+
+    #[test]
+    fn sails_through_a_wavy_sea_without_nan() {
+        let mut ship = Ship::new(test_class(), 0.0, 0.0, 0.0).expect("valid");
+        let wind = Wind { speed: 10.0, dir: 2.4 - std::f64::consts::PI };
+        for i in 1..=600 {
+            let t = i as f64 * 0.5;
+            let sea =
+                WaveSum { waves: vec![Swell::deep_water(1.0, 90.0, 0.3, t), Swell::deep_water(0.4, 35.0, -0.8, t)] };
+            let p = ship.step(0.5, ShipInput { helm: 0.2, sail: 1.0 }, wind, &sea, t);
+            assert!(p.position.iter().chain(&[p.pitch, p.roll, p.heading]).all(|x| x.is_finite()), "NaN at {t}");
+            assert!(p.pitch.abs() < 0.3 && p.roll.abs() < 0.3, "implausible tilt {p:?} at {t}");
+        }
+        assert!(ship.sail.x.hypot(ship.sail.y) > 100.0, "never got under way: {:?}", ship.sail);
+        assert!(Ship::new(ShipClass { beam_m: -3.0, ..test_class() }, 0.0, 0.0, 0.0).is_err(), "bad class accepted");
+    }
+}

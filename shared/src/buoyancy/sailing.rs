@@ -1,0 +1,259 @@
+//! Server-authoritative sailing: inputs and wind to speed, heading and position.
+//!
+//! Speed approaches the polar target speed exponentially with time constant `tau`,
+//! solved in closed form over the step with the target held at its value for the
+//! heading at the start of the step. Yaw rate at helm `h` and speed `v` is
+//! `h * max(v / R(v), min_turn_rate)` with the full-helm turning radius
+//! `R(v) = min_turn_radius_m + turn_radius_per_speed_s * v`, so at constant speed
+//! and helm the ship runs a circle of radius `R(v) / |h|` (while
+//! `v / R(v) >= min_turn_rate`). Helm > 0 turns to port (heading increases). The
+//! step moves along the circular arc exactly for the step's mean speed, so straight
+//! runs are exact for any `dt` and turns at steady speed are exact circles.
+
+use super::pose::wrap_angle;
+use serde::Deserialize;
+use std::f64::consts::{FRAC_PI_2, PI};
+
+/// Helm and sail commands from a player.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Deserialize)]
+pub struct ShipInput {
+    /// Rudder, -1 (full starboard) .. 1 (full port).
+    pub helm: f64,
+    /// Sail setting, 0 (furled) .. 1 (full).
+    pub sail: f64,
+}
+
+impl ShipInput {
+    /// The input clamped to its valid ranges; NaN becomes 0.
+    pub fn clamped(self) -> ShipInput {
+        let fix = |x: f64, lo: f64| if x.is_nan() { 0.0 } else { x.clamp(lo, 1.0) };
+        ShipInput { helm: fix(self.helm, -1.0), sail: fix(self.sail, 0.0) }
+    }
+}
+
+/// The polar diagram: boat speed / wind speed at full sail against the true wind angle.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Polar {
+    /// Below this angle off the wind (rad) the ship is in irons: speed ratio 0.
+    pub no_go_rad: f64,
+    /// Angle of the best speed ratio (rad), a broad reach.
+    pub best_rad: f64,
+    /// Speed ratio at `best_rad`.
+    pub best_ratio: f64,
+    /// Speed ratio dead downwind (pi).
+    pub run_ratio: f64,
+}
+
+impl Default for Polar {
+    /// In irons below 40 degrees, best 0.6 at 135 degrees, 0.45 on a dead run.
+    fn default() -> Self {
+        Polar { no_go_rad: 40f64.to_radians(), best_rad: 135f64.to_radians(), best_ratio: 0.6, run_ratio: 0.45 }
+    }
+}
+
+impl Polar {
+    /// Speed ratio at the true wind angle `twa` (rad, either side; 0 = head to wind):
+    /// 0 in irons, a quarter sine up to the best angle, then a sine-squared fall to
+    /// the run ratio at pi.
+    pub fn ratio(&self, twa: f64) -> f64 {
+        let a = wrap_angle(twa).abs();
+        if a <= self.no_go_rad {
+            0.0
+        } else if a <= self.best_rad {
+            self.best_ratio * (FRAC_PI_2 * (a - self.no_go_rad) / (self.best_rad - self.no_go_rad)).sin()
+        } else {
+            let f = (FRAC_PI_2 * (a - self.best_rad) / (PI - self.best_rad)).sin();
+            self.best_ratio - (self.best_ratio - self.run_ratio) * f * f
+        }
+    }
+}
+
+/// Sailing performance of a ship class. All fields positive and finite.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SailParams {
+    /// Speed cap (m/s).
+    pub max_speed_mps: f64,
+    /// Time constant of the approach to the target speed (s).
+    pub speed_time_constant_s: f64,
+    /// Full-helm turning radius in the limit of zero speed (m).
+    pub min_turn_radius_m: f64,
+    /// Growth of the full-helm turning radius with speed (m per m/s).
+    pub turn_radius_per_speed_s: f64,
+    /// Full-helm yaw rate at (near) zero speed (rad/s): steerage way.
+    pub min_turn_rate: f64,
+    /// The polar diagram.
+    pub polar: Polar,
+}
+
+impl Default for SailParams {
+    /// A 40 m sloop: 8 m/s cap, 20 s time constant, `R(v) = 60 m + 10 s * v`,
+    /// 0.02 rad/s steerage.
+    fn default() -> Self {
+        SailParams {
+            max_speed_mps: 8.0,
+            speed_time_constant_s: 20.0,
+            min_turn_radius_m: 60.0,
+            turn_radius_per_speed_s: 10.0,
+            min_turn_rate: 0.02,
+            polar: Polar::default(),
+        }
+    }
+}
+
+impl SailParams {
+    /// Full-helm turning radius `R(v)` (m) at speed `v`.
+    pub fn turn_radius(&self, speed: f64) -> f64 {
+        self.min_turn_radius_m + self.turn_radius_per_speed_s * speed.abs()
+    }
+
+    /// Yaw rate (rad/s) at helm `helm` (clamped) and speed `speed`.
+    pub fn turn_rate(&self, speed: f64, helm: f64) -> f64 {
+        let helm = ShipInput { helm, sail: 0.0 }.clamped().helm;
+        helm * (speed.abs() / self.turn_radius(speed)).max(self.min_turn_rate)
+    }
+
+    /// Target speed (m/s) for the sail setting, the true wind and the heading.
+    /// `wind_from` is the direction the wind blows from (rad from +x, CCW).
+    pub fn target_speed(&self, sail: f64, wind_speed: f64, wind_from: f64, heading: f64) -> f64 {
+        let (speed, from) = sanitize_wind(wind_speed, wind_from);
+        let v = sail * speed * self.polar.ratio(from - heading);
+        v.min(self.max_speed_mps)
+    }
+}
+
+/// Wind speed 0 for a negative or non-finite speed or a non-finite direction.
+fn sanitize_wind(speed: f64, from: f64) -> (f64, f64) {
+    if speed.is_finite() && speed > 0.0 && from.is_finite() {
+        (speed, from)
+    } else {
+        (0.0, 0.0)
+    }
+}
+
+/// Where a ship is and how fast it goes.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct SailState {
+    /// World x (m).
+    pub x: f64,
+    /// World y (m).
+    pub y: f64,
+    /// Heading (rad from +x, CCW), kept in (-pi, pi].
+    pub heading: f64,
+    /// Speed through the water (m/s), >= 0.
+    pub speed: f64,
+}
+
+/// Advances `state` by `dt` (s); a `dt` that is zero, negative or not finite is a
+/// no-op. `wind_from` is where the wind blows from (rad from +x, CCW).
+pub fn step(state: &mut SailState, params: &SailParams, input: ShipInput, wind_speed: f64, wind_from: f64, dt: f64) {
+    if !(dt.is_finite() && dt > 0.0) {
+        return;
+    }
+    let input = input.clamped();
+    let target = params.target_speed(input.sail, wind_speed, wind_from, state.heading);
+    let tau = params.speed_time_constant_s;
+    let decayed = -(-dt / tau).exp_m1(); // 1 - exp(-dt / tau), accurate for small dt
+    let distance = target * dt + (state.speed - target) * tau * decayed;
+    state.speed += (target - state.speed) * decayed;
+    let turn = params.turn_rate(distance / dt, input.helm) * dt;
+    let (x, y, heading) = arc(state.x, state.y, state.heading, distance, turn);
+    (state.x, state.y, state.heading) = (x, y, wrap_angle(heading));
+}
+
+/// End of a circular arc of length `distance` from `(x, y)` facing `heading`
+/// that turns by `turn` (rad): the chord `distance * sinc(turn / 2)` along
+/// `heading + turn / 2`.
+pub fn arc(x: f64, y: f64, heading: f64, distance: f64, turn: f64) -> (f64, f64, f64) {
+    let half = 0.5 * turn;
+    let sinc = if half.abs() < 1e-4 { 1.0 - half * half / 6.0 } else { half.sin() / half };
+    let (s, c) = (heading + half).sin_cos();
+    let chord = distance * sinc;
+    (x + chord * c, y + chord * s, heading + turn)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const DEG: f64 = PI / 180.0;
+
+    #[test]
+    fn inputs_are_clamped() {
+        let i = ShipInput { helm: 5.0, sail: f64::NAN }.clamped();
+        assert_eq!((i.helm, i.sail), (1.0, 0.0));
+        let i = ShipInput { helm: f64::NAN, sail: -2.0 }.clamped();
+        assert_eq!((i.helm, i.sail), (0.0, 0.0));
+        let i = ShipInput { helm: -0.3, sail: 7.0 }.clamped();
+        assert_eq!((i.helm, i.sail), (-0.3, 1.0));
+    }
+
+    #[test]
+    fn polar_zero_in_irons_and_best_on_a_broad_reach() {
+        let p = Polar::default();
+        for a in [0.0, 20.0, -39.0, 40.0] {
+            assert_eq!(p.ratio(a * DEG), 0.0, "speed in irons at {a} deg");
+        }
+        let best = (0..=180).map(|d| (d, p.ratio(d as f64 * DEG))).fold((0, 0.0), |m, x| if x.1 > m.1 { x } else { m });
+        assert_eq!(best.0, 135, "best angle {} deg, want 135", best.0);
+        assert!((p.ratio(PI) - 0.45).abs() < 1e-12, "run ratio {}", p.ratio(PI));
+        let params = SailParams::default();
+        let mut s = SailState { heading: 1.0, ..SailState::default() };
+        for _ in 0..100 {
+            step(&mut s, &params, ShipInput { helm: 0.0, sail: 1.0 }, 10.0, 1.0 + 10.0 * DEG, 1.0);
+        }
+        assert_eq!((s.speed, s.x, s.y), (0.0, 0.0, 0.0), "moved in irons");
+    }
+
+    #[test]
+    fn straight_run_is_step_size_independent() {
+        let params = SailParams::default();
+        for hz in [30.0, 10.0, 1.0, 0.5] {
+            let dt = 1.0 / hz;
+            let run = |n: usize, h: f64| {
+                let mut s = SailState { x: 100.0, y: -50.0, heading: 0.3, speed: 1.0 };
+                (0..n).for_each(|_| step(&mut s, &params, ShipInput { helm: 0.0, sail: 0.8 }, 9.0, 0.3 + PI * 0.7, h));
+                s
+            };
+            let (a, b) = (run(20, dt), run(2, 10.0 * dt));
+            let err = (a.x - b.x).abs().max((a.y - b.y).abs()).max((a.speed - b.speed).abs());
+            assert!(err < 1e-9, "{hz} Hz: 20 x dt vs 2 x 10 dt differ by {err:e}, allowed 1e-9");
+            assert!(a.speed > 1.0, "{hz} Hz: did not accelerate");
+        }
+    }
+
+    #[test]
+    fn constant_helm_traces_the_stated_circle() {
+        // Speed held (tau = 1e12 s), so the radius must be R(v) / |helm|.
+        let params = SailParams { speed_time_constant_s: 1e12, ..SailParams::default() };
+        for (helm, v, dt) in [(0.5_f64, 4.0, 0.1), (-1.0, 6.0, 2.0), (0.25, 2.0, 1.0 / 30.0)] {
+            let radius = params.turn_radius(v) / helm.abs();
+            let mut s = SailState { x: 10.0, y: 20.0, heading: 0.4, speed: v };
+            let side = helm.signum();
+            let centre = (s.x - side * radius * s.heading.sin(), s.y + side * radius * s.heading.cos());
+            for _ in 0..2000 {
+                step(&mut s, &params, ShipInput { helm, sail: 0.0 }, 0.0, 0.0, dt);
+                let r = (s.x - centre.0).hypot(s.y - centre.1);
+                assert!((r - radius).abs() < 1e-6 * radius, "helm {helm}: radius {r}, want {radius} +- 1e-6 rel");
+            }
+        }
+        let slow = SailParams::default().turn_rate(0.0, 1.0);
+        assert_eq!(slow, 0.02, "steerage yaw rate at zero speed");
+    }
+
+    #[test]
+    fn huge_and_invalid_steps_stay_bounded() {
+        let params = SailParams::default();
+        let mut s = SailState::default();
+        step(&mut s, &params, ShipInput { helm: 1.0, sail: 1.0 }, 30.0, PI, 1e6);
+        assert!(s.speed <= params.max_speed_mps + 1e-12 && s.x.is_finite() && s.y.is_finite(), "{s:?}");
+        let before = s;
+        for dt in [0.0, -1.0, f64::NAN] {
+            step(&mut s, &params, ShipInput { helm: 1.0, sail: 1.0 }, 10.0, 0.0, dt);
+            assert_eq!(s, before, "dt {dt} moved the ship");
+        }
+        step(&mut s, &params, ShipInput { helm: 0.0, sail: 1.0 }, f64::NAN, 0.0, 1.0);
+        assert!(s.speed < before.speed, "NaN wind must count as calm");
+    }
+}
