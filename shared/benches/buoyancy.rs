@@ -1,20 +1,15 @@
-//! Per-ship cost of `target_pose` + one spring step for 4..64 samples on an
-//! analytic wavy sea (a sum of cosines). Point `sea()` at the real sea later.
+//! Per-ship cost of `target_pose` + one spring step for 4..64 samples on the storm sea.
 
 use criterion::{black_box, criterion_group, criterion_main, BenchmarkId, Criterion};
-use swell_shared::buoyancy::analytic::{Swell, WaveSum};
 use swell_shared::buoyancy::{target_pose, Pose, PoseSpring, SampleLayout, ShipClass, SpringParams};
+use swell_shared::{scene, SeaState, WorldTime};
 
-fn sea() -> WaveSum {
-    let t = 12.3;
-    WaveSum {
-        waves: vec![
-            Swell::deep_water(1.2, 110.0, 0.2, t),
-            Swell::deep_water(0.6, 47.0, -0.7, t),
-            Swell::deep_water(0.3, 23.0, 1.9, t),
-            Swell::deep_water(0.15, 11.0, 2.8, t),
-        ],
-    }
+/// The storm scene's sea at t = 1000 s: heights come from the FFT sea through the robust
+/// (Newton) inversion, as on the server.
+fn sea() -> SeaState {
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../scenes/storm.toml");
+    let world = scene::load(path).expect("scene").world;
+    SeaState::at(world, WorldTime::from_micros(1_000_000_000)).expect("valid")
 }
 
 fn class(along: usize, across: usize) -> ShipClass {

@@ -29,6 +29,7 @@ pub mod dispersion;
 pub mod hash;
 pub mod height;
 pub mod oracle;
+pub mod plan;
 pub mod sample;
 pub mod scene;
 pub mod sea;

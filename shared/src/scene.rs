@@ -29,7 +29,36 @@ use std::path::Path;
 
 use serde::{Deserialize, Serialize};
 
+use crate::buoyancy::{ShipClass, ShipInput};
 use crate::world::WorldParams;
+
+/// A ship placed in a scene.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ShipSpawn {
+    /// Name of one of the scene's `ship_classes`.
+    pub class: String,
+    /// Start position east, m.
+    pub x_m: f64,
+    /// Start position north, m.
+    pub y_m: f64,
+    /// Start heading, rad from +x.
+    #[serde(default)]
+    pub heading_rad: f64,
+    /// Standing orders while no player commands it: rudder in [-1, 1].
+    #[serde(default)]
+    pub helm: f64,
+    /// Standing orders: sail setting in [0, 1].
+    #[serde(default)]
+    pub sail: f64,
+}
+
+impl ShipSpawn {
+    /// The standing orders as an input.
+    pub fn input(&self) -> ShipInput {
+        ShipInput { helm: self.helm, sail: self.sail }
+    }
+}
 
 /// A scene: a named world.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -42,6 +71,19 @@ pub struct Scene {
     pub description: String,
     /// The sea.
     pub world: WorldParams,
+    /// Ship classes the scene uses.
+    #[serde(default)]
+    pub ship_classes: Vec<ShipClass>,
+    /// Ships present at start.
+    #[serde(default)]
+    pub ships: Vec<ShipSpawn>,
+}
+
+impl Scene {
+    /// The class a spawn names (validated scenes always have it).
+    pub fn class_of(&self, spawn: &ShipSpawn) -> Option<&ShipClass> {
+        self.ship_classes.iter().find(|c| c.name == spawn.class)
+    }
 }
 
 /// Why a scene could not be used.
@@ -99,12 +141,9 @@ pub fn load(path: impl AsRef<Path>) -> Result<Scene, SceneError> {
 pub fn parse(text: &str, origin: &str) -> Result<Scene, SceneError> {
     let mut scene: Scene = toml::from_str(text)
         .map_err(|e| SceneError::Parse { origin: origin.into(), message: e.to_string().trim_end().to_string() })?;
-    validate_world(&mut scene.world).map_err(|(field, value, reason)| SceneError::Invalid {
-        origin: origin.into(),
-        field,
-        value,
-        reason,
-    })?;
+    validate_world(&mut scene.world)
+        .and_then(|()| validate_ships(&scene))
+        .map_err(|(field, value, reason)| SceneError::Invalid { origin: origin.into(), field, value, reason })?;
     Ok(scene)
 }
 
@@ -124,6 +163,33 @@ fn fmt_value(v: f64) -> String {
     } else {
         format!("{v}")
     }
+}
+
+fn validate_ships(scene: &Scene) -> Result<(), FieldError> {
+    for (i, c) in scene.ship_classes.iter().enumerate() {
+        // The hull's own message names the field and the value ("ship.beam_m = -3: ...").
+        c.validate().map_err(|e| {
+            let msg = e.to_string();
+            let (head, reason) = msg.split_once(": ").unwrap_or((&msg, ""));
+            let (field, value) = head.split_once(" = ").unwrap_or((head, "?"));
+            (format!("ship_classes[{i}].{}", field.trim_start_matches("ship.")), value.to_string(), reason.to_string())
+        })?;
+        if scene.ship_classes[..i].iter().any(|o| o.name == c.name) {
+            return Err((format!("ship_classes[{i}].name"), format!("{:?}", c.name), "is defined twice".into()));
+        }
+    }
+    for (i, s) in scene.ships.iter().enumerate() {
+        let f = |name: &str| format!("ships[{i}].{name}");
+        if scene.class_of(s).is_none() {
+            return Err((f("class"), format!("{:?}", s.class), "names no entry of ship_classes".into()));
+        }
+        check(s.x_m.is_finite() && s.x_m.abs() <= 1e8, f("x_m"), s.x_m, "must be a finite position within 1e8 m")?;
+        check(s.y_m.is_finite() && s.y_m.abs() <= 1e8, f("y_m"), s.y_m, "must be a finite position within 1e8 m")?;
+        check(s.heading_rad.is_finite(), f("heading_rad"), s.heading_rad, "must be a finite angle")?;
+        check(s.helm.is_finite() && (-1.0..=1.0).contains(&s.helm), f("helm"), s.helm, "must be between -1 and 1")?;
+        check(s.sail.is_finite() && (0.0..=1.0).contains(&s.sail), f("sail"), s.sail, "must be between 0 and 1")?;
+    }
+    Ok(())
 }
 
 /// Validates (and normalises: an infinite depth becomes `None`) world parameters.
@@ -251,5 +317,35 @@ fetch_m = 1e5
         );
         assert!(e.to_string().contains("sideways"), "{e}");
         assert!(matches!(invalid("not toml ["), SceneError::Parse { .. }));
+    }
+
+    const SHIPS: &str = r#"
+[[ship_classes]]
+name = "sloop"
+length_m = 20.0
+beam_m = 6.0
+draft_m = 2.0
+mass_kg = 100000.0
+layout = { kind = "grid", along = 4, across = 2 }
+
+[[ships]]
+class = "sloop"
+x_m = 10.0
+y_m = -4.0
+sail = 0.5
+"#;
+
+    #[test]
+    fn ships_are_validated() {
+        let ok = parse(&format!("{GOOD}{SHIPS}"), "t").unwrap();
+        assert_eq!(ok.ships.len(), 1);
+        assert_eq!(ok.class_of(&ok.ships[0]).unwrap().name, "sloop");
+        let e = invalid(&format!("{GOOD}{}", SHIPS.replace("class = \"sloop\"", "class = \"frigate\"")));
+        assert_eq!(e.field(), Some("ships[0].class"), "{e}");
+        let e = invalid(&format!("{GOOD}{}", SHIPS.replace("beam_m = 6.0", "beam_m = -3.0")));
+        assert_eq!(e.field(), Some("ship_classes[0].beam_m"), "{e}");
+        assert!(e.to_string().contains("= -3"), "{e}");
+        let e = invalid(&format!("{GOOD}{}", SHIPS.replace("sail = 0.5", "sail = nan")));
+        assert_eq!(e.field(), Some("ships[0].sail"), "{e}");
     }
 }

@@ -117,7 +117,7 @@ mod tests {
         let t_us = 1_000_000_000i64 * MICROS_PER_SEC + 123_457;
         let t = WorldTime(t_us);
         let mut worst = 0.0f64;
-        for &omega in &[0.05, 0.31, 1.0, 2.7182818, 9.87, 31.4, 120.0] {
+        for &omega in &[0.05, 0.31, 1.0, 2.71, 9.87, 31.4, 120.0] {
             let f = omega / std::f64::consts::TAU;
             let err = circular(turns(f, t), exact_turns(f, t_us));
             worst = worst.max(err);

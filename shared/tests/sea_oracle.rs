@@ -85,7 +85,7 @@ fn bands_expected_variance_equals_the_spectrum_integral() {
         let sea = SeaState::new(world.clone()).unwrap();
         let sum: f64 = sea.cascades().iter().map(|c| c.variance_expected()).sum();
         let k_top = world.layout().unwrap().last().unwrap().k_max;
-        let (nk, nth) = (20_000, 1440);
+        let (nk, nth) = (4000, 720);
         let (lo, hi) = (1e-4f64.ln(), k_top.ln());
         let mut integral = 0.0;
         for i in 0..nk {

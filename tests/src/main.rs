@@ -1,1 +1,91 @@
-fn main() {}
+//! `swell-report`: figures of Swell's numerical methods, each measured against its oracle.
+//!
+//! - `swell-report buoyancy [--scene SCENE] [--placements N] [--json]`: plane-fit pose error
+//!   against a 1024-sample fit on the direct-sum sea, microseconds per ship, for 4 to 64
+//!   samples; and the angular jerk the spring removes at 10 Hz.
+
+mod buoyancy_study;
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use anyhow::Context;
+use clap::{Parser, Subcommand};
+use swell_shared::scene;
+
+#[derive(Parser, Debug)]
+#[command(name = "swell-report", version, about = "Error against run time for Swell's numerical methods")]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand, Debug)]
+enum Command {
+    /// Plane-fit buoyancy: pose error and cost against sample count; spring jerk reduction.
+    Buoyancy {
+        /// Scene (default: scenes/storm.toml).
+        #[arg(long, default_value = "scenes/storm.toml")]
+        scene: PathBuf,
+        /// Ship class of the scene to measure (default: its first).
+        #[arg(long)]
+        class: Option<String>,
+        /// Placements (time, position, heading) to average the pose error over.
+        #[arg(long, default_value_t = 6)]
+        placements: usize,
+        /// Tick rate of the jerk figure, Hz.
+        #[arg(long, default_value_t = 10.0)]
+        tick_hz: f64,
+        /// Seconds sailed for the jerk figure.
+        #[arg(long, default_value_t = 120.0)]
+        seconds: f64,
+        /// One JSON object instead of tables.
+        #[arg(long)]
+        json: bool,
+    },
+}
+
+fn main() -> ExitCode {
+    match run(Cli::parse()) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("swell-report: {e:#}");
+            ExitCode::from(2)
+        }
+    }
+}
+
+fn run(cli: Cli) -> anyhow::Result<()> {
+    match cli.command {
+        Command::Buoyancy { scene, class, placements, tick_hz, seconds, json } => {
+            let scene = scene::load(&scene)?;
+            let classes: Vec<_> = match &class {
+                Some(name) => {
+                    vec![scene
+                        .ship_classes
+                        .iter()
+                        .find(|c| &c.name == name)
+                        .with_context(|| format!("--class {name}: not in the scene"))?
+                        .clone()]
+                }
+                None => scene.ship_classes.clone(),
+            };
+            let first = classes.first().context("the scene has no ship classes")?;
+            if !(tick_hz.is_finite() && tick_hz > 0.0 && seconds.is_finite() && seconds > 20.0) {
+                anyhow::bail!("--tick-hz must be positive and --seconds more than 20");
+            }
+            let pose = buoyancy_study::pose_error(&scene, first, placements.max(1))?;
+            let jerks = classes
+                .iter()
+                .map(|c| buoyancy_study::jerk(&scene, c, tick_hz, seconds))
+                .collect::<anyhow::Result<Vec<_>>>()?;
+            if json {
+                println!("{}", serde_json::json!({ "scene": scene.name, "pose_error": pose, "jerk": jerks }));
+            } else {
+                println!("scene {:?}\n", scene.name);
+                buoyancy_study::print_tables(&pose, &jerks);
+            }
+        }
+    }
+    Ok(())
+}

@@ -1,0 +1,260 @@
+//! The resolved plan of a sea: what a scene's parameters become once the spectra are
+//! evaluated and the bands laid out. `swell-server plan` prints it.
+
+use serde::Serialize;
+use serde_json::{json, Value};
+
+use crate::dispersion;
+use crate::scene::Scene;
+use crate::sea::SeaState;
+use crate::spectrum::{integrate_log, peak_frequency, Jonswap};
+use crate::spreading::Spreading;
+use crate::time::WorldTime;
+use crate::world::WorldParams;
+
+/// One band of the plan.
+#[derive(Debug, Clone, Serialize)]
+pub struct BandPlan {
+    /// Band index (0 = largest patch).
+    pub index: usize,
+    /// Patch side, m.
+    pub patch_m: f64,
+    /// FFT size.
+    pub n: usize,
+    /// Grid spacing, m.
+    pub dx_m: f64,
+    /// Inner ring radius, rad/m.
+    pub k_min: f64,
+    /// Outer ring radius, rad/m.
+    pub k_max: f64,
+    /// Active `{k, -k}` mode pairs.
+    pub active_pairs: usize,
+    /// Expected height variance `sum S dk^2`, m^2.
+    pub variance_expected_m2: f64,
+    /// Spatial variance of the generated height field at `t = 0`, m^2.
+    pub variance_realized_m2: f64,
+}
+
+/// One spectrum component of the plan.
+#[derive(Debug, Clone, Serialize)]
+pub struct SpectrumPlan {
+    /// Label from the scene.
+    pub label: String,
+    /// Wind speed at 10 m, m/s.
+    pub wind_speed_mps: f64,
+    /// Direction the wind blows towards, rad from +x.
+    pub wind_dir_rad: f64,
+    /// Fetch as given, m.
+    pub fetch_m: f64,
+    /// Fetch used (capped at full development), m.
+    pub fetch_effective_m: f64,
+    /// Peak enhancement.
+    pub gamma: f64,
+    /// Amplitude override.
+    pub amplitude: f64,
+    /// Low-pass wavenumber, rad/m (null: none).
+    pub lowpass_k: Option<f64>,
+    /// Phillips constant.
+    pub alpha: f64,
+    /// Peak angular frequency, rad/s (null for a flat component).
+    pub omega_peak_rad_s: Option<f64>,
+    /// `{"name": ..., "parameters": {...}}`.
+    pub spreading: Value,
+    /// Significant height of this component's whole spectrum (depth factor, amplitude and
+    /// low-pass included), m.
+    pub hs_spectrum_m: f64,
+}
+
+/// The plan of a sea.
+#[derive(Debug, Clone, Serialize)]
+pub struct SeaPlan {
+    /// Scene name.
+    pub scene: String,
+    /// World seed.
+    pub seed: u64,
+    /// Depth, m (null: deep water).
+    pub depth_m: Option<f64>,
+    /// Choppiness lambda.
+    pub choppiness: f64,
+    /// The spectra.
+    pub spectra: Vec<SpectrumPlan>,
+    /// The bands.
+    pub bands: Vec<BandPlan>,
+    /// `4 sqrt(sum of expected band variances)`, m.
+    pub hs_expected_m: f64,
+    /// `4 sqrt(sum of realized band variances)`, m.
+    pub hs_realized_m: f64,
+    /// Peak period of the summed spectrum, s (null for a flat sea).
+    pub peak_period_s: Option<f64>,
+    /// Peak wavelength at the scene's depth, m (null for a flat sea).
+    pub peak_wavelength_m: Option<f64>,
+}
+
+fn spreading_value(s: &Spreading) -> Value {
+    let parameters = match *s {
+        Spreading::Cos2s { s, swell } => json!({ "s": s, "swell": swell }),
+        Spreading::Hasselmann { swell } => json!({ "swell": swell }),
+        Spreading::DonelanBanner => json!({}),
+    };
+    json!({ "name": s.name(), "parameters": parameters })
+}
+
+/// Bracket of angular frequencies (rad/s) that holds any sea Swell represents.
+const OMEGA_RANGE: (f64, f64) = (1e-3, 200.0);
+
+fn spectrum_plan(j: &Jonswap, depth: f64) -> SpectrumPlan {
+    let m0 =
+        integrate_log(|w| j.s_omega_at_k(dispersion::wavenumber(w, depth), depth), OMEGA_RANGE.0, OMEGA_RANGE.1, 6000);
+    SpectrumPlan {
+        label: j.label.clone(),
+        wind_speed_mps: j.wind_speed_mps,
+        wind_dir_rad: j.wind_dir_rad,
+        fetch_m: j.fetch_m,
+        fetch_effective_m: j.effective_fetch(),
+        gamma: j.gamma,
+        amplitude: j.amplitude,
+        lowpass_k: j.lowpass_k,
+        alpha: j.alpha(),
+        omega_peak_rad_s: Some(j.omega_peak()).filter(|w| w.is_finite()),
+        spreading: spreading_value(&j.spreading),
+        hs_spectrum_m: 4.0 * m0.max(0.0).sqrt(),
+    }
+}
+
+/// Resolves the plan of `world` (builds and evaluates the sea once, at `t = 0`).
+pub fn sea_plan(name: &str, world: &WorldParams) -> Result<SeaPlan, crate::bands::BandError> {
+    let mut sea = SeaState::new(world.clone())?;
+    sea.update(WorldTime::ZERO);
+    let bands: Vec<BandPlan> = sea
+        .cascades()
+        .iter()
+        .zip(sea.bands())
+        .map(|(c, f)| {
+            let s = c.spec();
+            BandPlan {
+                index: s.index,
+                patch_m: s.patch_m,
+                n: s.n,
+                dx_m: s.dx(),
+                k_min: s.k_min,
+                k_max: s.k_max,
+                active_pairs: c.active_pairs(),
+                variance_expected_m2: c.variance_expected(),
+                variance_realized_m2: f.height_variance(),
+            }
+        })
+        .collect();
+    let depth = world.depth();
+    let omni = |w: f64| world.s_omega_at_k(dispersion::wavenumber(w, depth));
+    let peak = peak_frequency(omni, OMEGA_RANGE.0, OMEGA_RANGE.1);
+    Ok(SeaPlan {
+        scene: name.to_string(),
+        seed: world.seed,
+        depth_m: world.depth_m,
+        choppiness: world.choppiness,
+        spectra: world.spectra.iter().map(|j| spectrum_plan(j, depth)).collect(),
+        hs_expected_m: 4.0 * bands.iter().map(|b| b.variance_expected_m2).sum::<f64>().sqrt(),
+        hs_realized_m: 4.0 * bands.iter().map(|b| b.variance_realized_m2).sum::<f64>().sqrt(),
+        bands,
+        peak_period_s: peak.map(|w| std::f64::consts::TAU / w),
+        peak_wavelength_m: peak.map(|w| std::f64::consts::TAU / dispersion::wavenumber(w, depth)),
+    })
+}
+
+/// The plan of a scene.
+pub fn scene_plan(scene: &Scene) -> Result<SeaPlan, crate::bands::BandError> {
+    sea_plan(&scene.name, &scene.world)
+}
+
+fn opt(v: Option<f64>, digits: usize) -> String {
+    v.map_or_else(|| "-".to_string(), |x| format!("{x:.digits$}"))
+}
+
+impl SeaPlan {
+    /// The plan as a readable table.
+    pub fn to_table(&self) -> String {
+        use std::fmt::Write;
+        let mut s = String::new();
+        let depth = self.depth_m.map_or("deep".to_string(), |d| format!("{d} m"));
+        let _ =
+            writeln!(s, "scene {:?}  seed {}  depth {}  choppiness {}", self.scene, self.seed, depth, self.choppiness);
+        let _ = writeln!(
+            s,
+            "Hs expected {:.3} m  realized {:.3} m  peak period {} s  peak wavelength {} m",
+            self.hs_expected_m,
+            self.hs_realized_m,
+            opt(self.peak_period_s, 2),
+            opt(self.peak_wavelength_m, 1)
+        );
+        let _ = writeln!(s, "\nspectra");
+        let _ = writeln!(
+            s,
+            "  {:<16} {:>7} {:>7} {:>11} {:>11} {:>5} {:>5} {:>8} {:>8} {:>7}  spreading",
+            "label", "U m/s", "dir", "fetch m", "used m", "gamma", "amp", "lowpass", "wp", "Hs m"
+        );
+        for p in &self.spectra {
+            let _ = writeln!(
+                s,
+                "  {:<16} {:>7.2} {:>7.3} {:>11.0} {:>11.0} {:>5.2} {:>5.2} {:>8} {:>8} {:>7.3}  {}",
+                p.label,
+                p.wind_speed_mps,
+                p.wind_dir_rad,
+                p.fetch_m,
+                p.fetch_effective_m,
+                p.gamma,
+                p.amplitude,
+                opt(p.lowpass_k, 3),
+                opt(p.omega_peak_rad_s, 3),
+                p.hs_spectrum_m,
+                p.spreading
+            );
+        }
+        let _ = writeln!(s, "\nbands");
+        let _ = writeln!(
+            s,
+            "  {:>4} {:>10} {:>5} {:>8} {:>9} {:>9} {:>6} {:>12} {:>12}",
+            "band", "patch m", "n", "dx m", "k_min", "k_max", "pairs", "var exp m2", "var real m2"
+        );
+        for b in &self.bands {
+            let _ = writeln!(
+                s,
+                "  {:>4} {:>10.3} {:>5} {:>8.4} {:>9.4} {:>9.4} {:>6} {:>12.6} {:>12.6}",
+                b.index,
+                b.patch_m,
+                b.n,
+                b.dx_m,
+                b.k_min,
+                b.k_max,
+                b.active_pairs,
+                b.variance_expected_m2,
+                b.variance_realized_m2
+            );
+        }
+        s
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn plan_of_the_default_scene_is_consistent() {
+        let path = format!("{}/../scenes/open_ocean.toml", env!("CARGO_MANIFEST_DIR"));
+        let scene = crate::scene::load(path).unwrap();
+        let plan = scene_plan(&scene).unwrap();
+        assert_eq!(plan.bands.len(), 4);
+        // The bands hold almost all of the spectrum's energy: Hs from the bands against
+        // the continuous spectra's combined Hs.
+        let hs_spec = 4.0 * plan.spectra.iter().map(|p| (p.hs_spectrum_m / 4.0).powi(2)).sum::<f64>().sqrt();
+        assert!((plan.hs_expected_m / hs_spec - 1.0).abs() < 0.02, "{} vs {}", plan.hs_expected_m, hs_spec);
+        // One realization is within sampling error of the expectation.
+        assert!((plan.hs_realized_m / plan.hs_expected_m - 1.0).abs() < 0.1);
+        let tp = plan.peak_period_s.unwrap();
+        assert!(tp > 5.0 && tp < 15.0, "peak period {tp}");
+        let v = serde_json::to_value(&plan).unwrap();
+        assert!(v["depth_m"].is_null());
+        assert_eq!(v["spectra"][1]["spreading"]["name"], "cos2s");
+        assert!(plan.to_table().contains("var exp m2"));
+    }
+}

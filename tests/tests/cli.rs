@@ -1,0 +1,87 @@
+//! The real binaries, run as separate processes.
+
+mod util;
+
+use serde_json::Value;
+
+#[test]
+fn plan_json_of_every_scene() {
+    for name in ["calm_lake", "open_ocean", "storm", "harbor_battle"] {
+        let path = util::scene(name);
+        let out = util::run("swell-server", &["plan", path.to_str().unwrap(), "--json"]);
+        assert!(out.status.success(), "{name}: {}", util::stderr(&out));
+        let v: Value = serde_json::from_str(util::stdout(&out).trim()).expect("one JSON object");
+        for key in ["spectra", "depth_m", "bands", "hs_expected_m", "hs_realized_m", "peak_period_s"] {
+            assert!(v.get(key).is_some(), "{name}: no {key} in {v}");
+        }
+        for s in v["spectra"].as_array().unwrap() {
+            for key in ["wind_speed_mps", "wind_dir_rad", "fetch_m", "gamma", "amplitude", "lowpass_k", "spreading"] {
+                assert!(s.get(key).is_some(), "{name}: spectrum lacks {key}");
+            }
+            assert!(s["spreading"]["name"].is_string() && s["spreading"]["parameters"].is_object());
+        }
+        let bands = v["bands"].as_array().unwrap();
+        assert_eq!(bands.len(), 4);
+        let mut expected = 0.0;
+        for b in bands {
+            for key in ["patch_m", "n", "k_min", "k_max", "variance_expected_m2", "variance_realized_m2"] {
+                assert!(b[key].is_number(), "{name}: band lacks {key}");
+            }
+            expected += b["variance_expected_m2"].as_f64().unwrap();
+        }
+        let hs = v["hs_expected_m"].as_f64().unwrap();
+        assert!((hs - 4.0 * f64::sqrt(expected)).abs() < 1e-9 * hs.max(1.0), "{name}: hs_expected_m {hs}");
+        assert_eq!(v["depth_m"].is_null(), name == "open_ocean" || name == "storm", "{name}: depth_m {}", v["depth_m"]);
+    }
+}
+
+#[test]
+fn plan_table_is_readable() {
+    let out = util::run("swell-server", &["plan", util::scene("open_ocean").to_str().unwrap()]);
+    assert!(out.status.success());
+    let text = util::stdout(&out);
+    assert!(text.contains("Hs expected") && text.contains("bands") && text.contains("wind sea"), "{text}");
+}
+
+#[test]
+fn invalid_scene_is_a_clear_error_not_a_panic() {
+    let dir = util::temp_dir("invalid_scene");
+    let base = std::fs::read_to_string(util::scene("open_ocean")).unwrap();
+    for (from, to, needle) in [
+        ("fetch_m = 150000.0", "fetch_m = -5.0", "world.spectra[0].fetch_m = -5"),
+        ("gamma = 3.3", "gamma = nan", "world.spectra[0].gamma = NaN"),
+        ("gamma = 3.3", "gama = 3.3", "unknown field `gama`"),
+    ] {
+        let path = dir.join("bad.toml");
+        std::fs::write(&path, base.replacen(from, to, 1)).unwrap();
+        let out = util::run("swell-server", &["plan", path.to_str().unwrap(), "--json"]);
+        let err = util::stderr(&out);
+        assert_eq!(out.status.code(), Some(2), "{to}: {err}");
+        assert!(err.contains(needle), "{to}: stderr does not name it: {err}");
+        assert!(!err.contains("panicked"), "{err}");
+    }
+    let out = util::run("swell-server", &["plan", dir.join("missing.toml").to_str().unwrap()]);
+    assert_eq!(out.status.code(), Some(2));
+}
+
+#[test]
+fn server_runs_the_default_scene_and_poses_its_ships() {
+    let out = util::run("swell-server", &["--duration", "2.2", "--tick-hz", "10", "--json"]);
+    assert!(out.status.success(), "{}", util::stderr(&out));
+    let lines: Vec<Value> = util::stdout(&out).lines().map(|l| serde_json::from_str(l).expect("JSON line")).collect();
+    assert!(lines.len() >= 2, "expected a line per second and a final one: {lines:?}");
+    let last = lines.last().unwrap();
+    let ticks = last["tick"].as_u64().unwrap();
+    // 2.2 s at 10 Hz on a loaded machine: at least 10 ticks, never more than 23.
+    assert!((10..=23).contains(&ticks), "ticks {ticks}");
+    assert_eq!(last["world_time_us"].as_i64().unwrap(), ticks as i64 * 100_000);
+    let ships = last["ships"].as_array().unwrap();
+    assert_eq!(ships.len(), 2);
+    for s in ships {
+        for v in s["position_m"].as_array().unwrap() {
+            assert!(v.as_f64().unwrap().is_finite());
+        }
+        assert!(s["pitch_rad"].as_f64().unwrap().abs() < 0.5);
+    }
+    assert_eq!(last["counters"]["buoyancy_fits"].as_u64().unwrap(), 2 * ticks);
+}
