@@ -118,6 +118,11 @@ pub struct Cascade {
     variance_expected: f64,
     fft: Arc<dyn Fft<f32>>,
     scratch: Vec<Complex32>,
+    /// The four spectra, stored transposed (row = x wavenumber). Rows that hold no active
+    /// mode stay zero for the cascade's life, so they are never cleared nor transformed.
+    stage: [Vec<Complex32>; 4],
+    /// The rows of `stage` that hold active modes.
+    active_rows: Vec<usize>,
 }
 
 impl std::fmt::Debug for Cascade {
@@ -204,7 +209,13 @@ impl Cascade {
         }
         let fft = FftPlanner::<f32>::new().plan_fft_inverse(n);
         let scratch = vec![Complex32::new(0.0, 0.0); fft.get_inplace_scratch_len()];
-        Cascade { spec, pairs, variance_expected, fft, scratch }
+        let zero = vec![Complex32::new(0.0, 0.0); n * n];
+        let mut active_rows: Vec<usize> =
+            pairs.iter().flat_map(|p| [p.idx as usize / n, p.idx_neg as usize / n]).collect();
+        active_rows.sort_unstable();
+        active_rows.dedup();
+        let stage = [zero.clone(), zero.clone(), zero.clone(), zero];
+        Cascade { spec, pairs, variance_expected, fft, scratch, stage, active_rows }
     }
 
     /// The band.
@@ -234,46 +245,40 @@ impl Cascade {
     /// If `out` has the wrong size.
     pub fn evaluate(&mut self, t: WorldTime, out: &mut BandFields) {
         assert_eq!(out.spec.n, self.spec.n, "fields of another band size");
-        self.evolve(t, out);
-        for buf in out.packed.iter_mut() {
-            self.transform(buf);
+        self.evolve(t);
+        let n = self.spec.n;
+        for (stage, field) in self.stage.iter_mut().zip(out.packed.iter_mut()) {
+            // Along ky, one x wavenumber per row; rows without modes are zero in and out.
+            for &r in &self.active_rows {
+                self.fft.process_with_scratch(&mut stage[r * n..(r + 1) * n], &mut self.scratch);
+            }
+            // Cache-blocked out-of-place transpose, then along kx, one y per row.
+            transpose::transpose(stage, field, n, n);
+            self.fft.process_with_scratch(field, &mut self.scratch);
         }
     }
 
-    /// Fills the four spectra at time `t` (transposed storage).
-    fn evolve(&self, t: WorldTime, out: &mut BandFields) {
-        for buf in out.packed.iter_mut() {
-            buf.fill(Complex32::new(0.0, 0.0));
+    /// Writes the four spectra at time `t` into the active rows of `stage`.
+    fn evolve(&mut self, t: WorldTime) {
+        let n = self.spec.n;
+        for stage in self.stage.iter_mut() {
+            for &r in &self.active_rows {
+                stage[r * n..(r + 1) * n].fill(Complex32::new(0.0, 0.0));
+            }
         }
         for p in &self.pairs {
-            let phase = std::f64::consts::TAU * turns(p.freq_hz, t);
-            let (s, c) = libm::sincos(phase);
-            let fwd = Complex64::new(c, -s); // exp(-i w t)
+            // Reduced in f64; the rotation itself needs only f32 accuracy (the fields are
+            // f32): |error| < 4e-7 rad.
+            let phase = std::f32::consts::TAU * turns(p.freq_hz, t) as f32;
+            let (s, c) = libm::sincosf(phase);
+            let fwd = Complex64::new(c as f64, -s as f64); // exp(-i w t)
             let h = p.h0 * fwd + p.h0_neg_conj * fwd.conj();
             let h32 = Complex::new(h.re as f32, h.im as f32);
             let h32c = h32.conj();
             for j in 0..4 {
-                out.packed[j][p.idx as usize] = h32 * p.mult[j];
-                out.packed[j][p.idx_neg as usize] = h32c * p.mult_neg[j];
+                self.stage[j][p.idx as usize] = h32 * p.mult[j];
+                self.stage[j][p.idx_neg as usize] = h32c * p.mult_neg[j];
             }
-        }
-    }
-
-    /// In-place 2D inverse transform of a spectrum stored transposed (row = x wavenumber),
-    /// leaving the field row-major (row = y).
-    fn transform(&mut self, buf: &mut [Complex32]) {
-        let n = self.spec.n;
-        self.fft.process_with_scratch(buf, &mut self.scratch); // along ky, per kx row
-        transpose_square(buf, n);
-        self.fft.process_with_scratch(buf, &mut self.scratch); // along kx, per y row
-    }
-}
-
-/// In-place transpose of a square `n x n` row-major matrix.
-pub fn transpose_square<T: Copy>(a: &mut [T], n: usize) {
-    for i in 0..n {
-        for j in i + 1..n {
-            a.swap(i * n + j, j * n + i);
         }
     }
 }

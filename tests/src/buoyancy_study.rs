@@ -46,7 +46,8 @@ pub fn pose_error(scene: &Scene, class: &ShipClass, poses: usize) -> anyhow::Res
         seas.push(SeaState::at(scene.world.clone(), time)?);
     }
     let mut rows = Vec::new();
-    for n in [4usize, 8, 16, 32, 64] {
+    // 1024 on the fast sea shows the floor that the FFT sea's reconstruction sets.
+    for n in [4usize, 8, 16, 32, 64, 1024] {
         let c = with_layout(class, n);
         let (mut e_heave, mut e_pitch, mut e_roll) = (0.0f64, 0.0f64, 0.0f64);
         let mut micros = 0.0;

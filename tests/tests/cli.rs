@@ -85,3 +85,27 @@ fn server_runs_the_default_scene_and_poses_its_ships() {
     }
     assert_eq!(last["counters"]["buoyancy_fits"].as_u64().unwrap(), 2 * ticks);
 }
+
+#[test]
+fn buoyancy_report_measures_what_it_claims() {
+    let scene = util::scene("storm");
+    let out = util::run(
+        "swell-report",
+        &["buoyancy", "--scene", scene.to_str().unwrap(), "--class", "brigantine", "--placements", "1", "--seconds", "30", "--json"],
+    );
+    assert!(out.status.success(), "{}", util::stderr(&out));
+    let v: Value = serde_json::from_str(util::stdout(&out).trim()).expect("JSON");
+    let rows = v["pose_error"]["rows"].as_array().unwrap();
+    assert_eq!(rows.iter().map(|r| r["samples"].as_u64().unwrap()).collect::<Vec<_>>(), [4, 8, 16, 32, 64, 1024]);
+    for r in rows {
+        for k in ["heave_rms_m", "pitch_rms_rad", "roll_rms_rad", "us_per_ship"] {
+            let x = r[k].as_f64().unwrap();
+            assert!(x.is_finite() && x >= 0.0, "{k} = {x}");
+        }
+    }
+    // More samples approach the 1024-sample oracle.
+    let pitch = |i: usize| rows[i]["pitch_rms_rad"].as_f64().unwrap();
+    assert!(pitch(4) < pitch(0), "64 samples ({}) no better than 4 ({})", pitch(4), pitch(0));
+    let j = &v["jerk"][0];
+    assert!(j["reduction"].as_f64().unwrap() > 1.0, "the spring does not reduce jerk: {j}");
+}
