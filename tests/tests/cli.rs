@@ -91,7 +91,18 @@ fn buoyancy_report_measures_what_it_claims() {
     let scene = util::scene("storm");
     let out = util::run(
         "swell-report",
-        &["buoyancy", "--scene", scene.to_str().unwrap(), "--class", "brigantine", "--placements", "1", "--seconds", "30", "--json"],
+        &[
+            "buoyancy",
+            "--scene",
+            scene.to_str().unwrap(),
+            "--class",
+            "brigantine",
+            "--placements",
+            "1",
+            "--seconds",
+            "30",
+            "--json",
+        ],
     );
     assert!(out.status.success(), "{}", util::stderr(&out));
     let v: Value = serde_json::from_str(util::stdout(&out).trim()).expect("JSON");
@@ -108,4 +119,36 @@ fn buoyancy_report_measures_what_it_claims() {
     assert!(pitch(4) < pitch(0), "64 samples ({}) no better than 4 ({})", pitch(4), pitch(0));
     let j = &v["jerk"][0];
     assert!(j["reduction"].as_f64().unwrap() > 1.0, "the spring does not reduce jerk: {j}");
+}
+
+#[test]
+fn client_and_server_processes_compute_the_same_sea() {
+    // The client's CPU sea at a point against the oracle computed in this test process:
+    // three processes (test, client) from the scene's parameters alone.
+    let scene = util::scene("harbor_battle");
+    let out = util::run(
+        "swell-client",
+        &[
+            "probe",
+            "--scene",
+            scene.to_str().unwrap(),
+            "--x",
+            "-31.5",
+            "--y",
+            "12.25",
+            "--time",
+            "1000000000",
+            "--bicubic",
+            "--json",
+        ],
+    );
+    assert!(out.status.success(), "{}", util::stderr(&out));
+    let v: Value = serde_json::from_str(util::stdout(&out).trim()).unwrap();
+    assert_eq!(v["status"], "Converged");
+    let world = swell_shared::scene::load(&scene).unwrap().world;
+    let t = swell_shared::WorldTime::from_micros(1_000_000_000_000_000);
+    let oracle = swell_shared::oracle::DirectSum::new(&world, t).unwrap();
+    let want = oracle.height_at(-31.5, 12.25).height_m;
+    let got = v["height_m"].as_f64().unwrap();
+    assert!((got - want).abs() < 5e-3, "client {got} m, oracle {want} m");
 }
