@@ -11,7 +11,8 @@
 //! overshoots. A target moving at constant speed `v` is followed with a steady lag
 //! of `2 zeta v / w`.
 //!
-//! Position is sprung per world component. Orientation is sprung in the tangent
+//! Heave (z) is sprung; the horizontal position follows the sailing state exactly (it is
+//! authoritative, and springing it would make the drawn ship trail it). Orientation is sprung in the tangent
 //! space at the target: the error is the rotation vector `log(q q_target^-1)`
 //! (shortest rotation, so a heading change across +-pi takes the short way, no 2 pi
 //! jumps), each component sprung as above, and `q = exp(e) q_target`.
@@ -152,11 +153,16 @@ impl PoseSpring {
         if !(dt.is_finite() && dt > 0.0) {
             return self.pose();
         }
-        for i in 0..3 {
-            let (e, v) = spring_step(self.position[i] - target.position[i], self.velocity[i], params, dt);
-            self.position[i] = target.position[i] + e;
-            self.velocity[i] = v;
+        // The horizontal position is the sailing state's, which is authoritative: springing
+        // it would only make the drawn ship trail its true position (by 2 zeta v / omega).
+        // Heave is what the plane fit makes noisy, so heave is sprung.
+        for i in 0..2 {
+            self.velocity[i] = (target.position[i] - self.position[i]) / dt;
+            self.position[i] = target.position[i];
         }
+        let (e, v) = spring_step(self.position[2] - target.position[2], self.velocity[2], params, dt);
+        self.position[2] = target.position[2] + e;
+        self.velocity[2] = v;
         let q_target = target.orientation();
         let err = self.orientation.compose(q_target.conjugate()).log();
         let mut next = [0.0; 3];
