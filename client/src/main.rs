@@ -1,12 +1,19 @@
 //! `swell-client`: the Swell client.
 //!
-//! The wgpu renderer, the window and networking are not built yet (issues #4 and #5). What
-//! exists is the client's CPU sea, the oracle the GPU path will be checked against:
+//! The wgpu renderer and the window are not built yet (issue #5). What exists:
+//!
+//! `swell-client --headless --connect ADDR:PORT --cert FILE [--duration S] [--json]
+//! [--clock-skew-ms MS] [--resume TOKEN] [--snapshot-log FILE]` joins a server, syncs its
+//! clock, computes the sea on the CPU from the Welcome and checks it against the server's,
+//! interpolates snapshots, and prints a summary (one JSON line a second with `--json`).
 //!
 //! `swell-client probe --scene SCENE --x X --y Y --time T [--bicubic] [--json]` prints the
 //! water height under a world point and the surface there (displacement, slopes, Jacobian)
 //! computed from the scene's parameters alone, as every client and server does.
 
+mod headless;
+
+use std::net::SocketAddr;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -18,7 +25,40 @@ use swell_shared::{scene, Filter, HeightMethod, SeaState, WorldTime};
 #[command(name = "swell-client", version, about = "Swell client (CPU sea; the renderer is not built yet)")]
 struct Cli {
     #[command(subcommand)]
-    command: Command,
+    command: Option<Command>,
+    /// Run without a window (the only mode until the renderer lands).
+    #[arg(long)]
+    headless: bool,
+    /// Server to join.
+    #[arg(long)]
+    connect: Option<SocketAddr>,
+    /// The server's certificate (DER, as written by `swell-server --cert-out`).
+    #[arg(long)]
+    cert: Option<PathBuf>,
+    /// Seconds to stay connected.
+    #[arg(long, default_value_t = 10.0)]
+    duration: f64,
+    /// JSON lines on stdout: one a second and a final `{"summary": ...}`.
+    #[arg(long)]
+    json: bool,
+    /// Offset this client's own clock by this much (tests prove sync recovers it), ms.
+    #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
+    clock_skew_ms: f64,
+    /// Resume token from an earlier session: get the same ship back.
+    #[arg(long)]
+    resume: Option<u64>,
+    /// Interpolation delay behind the newest snapshot, ms.
+    #[arg(long, default_value_t = 150.0)]
+    interp_delay_ms: f64,
+    /// Write one `tick sha256` line per decoded snapshot (canonical encoding) here.
+    #[arg(long)]
+    snapshot_log: Option<PathBuf>,
+    /// Helm to send, -1 to 1.
+    #[arg(long, default_value_t = 0.2, allow_hyphen_values = true)]
+    helm: f32,
+    /// Sail to send, 0 to 1.
+    #[arg(long, default_value_t = 0.8)]
+    sail: f32,
 }
 
 #[derive(Subcommand, Debug)]
@@ -57,7 +97,42 @@ fn main() -> ExitCode {
 }
 
 fn run(cli: Cli) -> anyhow::Result<()> {
-    let Command::Probe { scene, x, y, time, bicubic, json } = cli.command;
+    match cli.command {
+        Some(Command::Probe { scene, x, y, time, bicubic, json }) => probe(scene, x, y, time, bicubic, json),
+        None if cli.headless => {
+            let connect = cli.connect.context("--headless needs --connect ADDR:PORT")?;
+            let cert = cli.cert.context("--headless needs --cert FILE (the server prints its path)")?;
+            if !(cli.duration.is_finite() && cli.duration > 0.0 && cli.clock_skew_ms.is_finite()) {
+                anyhow::bail!("--duration must be positive and --clock-skew-ms finite");
+            }
+            let opts = headless::HeadlessOptions {
+                connect,
+                cert,
+                duration: cli.duration,
+                json: cli.json,
+                clock_skew_ms: cli.clock_skew_ms,
+                resume: cli.resume,
+                interp_delay_ms: cli.interp_delay_ms,
+                snapshot_log: cli.snapshot_log,
+                helm: cli.helm,
+                sail: cli.sail,
+            };
+            let rt = tokio::runtime::Builder::new_current_thread().enable_all().build()?;
+            let summary = rt.block_on(headless::run(opts))?;
+            if cli.json {
+                println!("{summary}");
+            } else {
+                println!("{}", serde_json::to_string_pretty(&summary)?);
+            }
+            Ok(())
+        }
+        None => anyhow::bail!(
+            "the window client is not built yet (issue #5): use --headless --connect ADDR --cert FILE, or probe"
+        ),
+    }
+}
+
+fn probe(scene: PathBuf, x: f64, y: f64, time: f64, bicubic: bool, json: bool) -> anyhow::Result<()> {
     if !(x.is_finite() && y.is_finite()) {
         anyhow::bail!("--x and --y must be finite");
     }

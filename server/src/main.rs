@@ -1,17 +1,18 @@
 //! `swell-server`: the Swell dedicated server.
 //!
-//! - `swell-server [--scene SCENE] [--tick-hz HZ] [--duration S] [--json]` runs the world of
-//!   a scene: the sea and the ships it owns, posed by plane-fit buoyancy, at a low tick rate.
+//! - `swell-server [--scene SCENE] [--bind ADDR:PORT] [--tick-hz HZ] [--port-file FILE]
+//!   [--cert-out FILE] [--duration S] [--json]` serves the world of a scene over QUIC: the sea
+//!   and the ships it owns, posed by plane-fit buoyancy, at a low tick rate.
 //! - `swell-server plan SCENE [--json]` prints the resolved sea of a scene.
 
-mod sim;
-
+use std::net::SocketAddr;
 use std::path::PathBuf;
 use std::process::ExitCode;
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use anyhow::Context;
 use clap::{Parser, Subcommand};
+use swell_server::serve::{serve, ServerOptions};
 use swell_shared::scene::{self, Scene};
 use swell_shared::WorldTime;
 
@@ -32,16 +33,25 @@ struct RunArgs {
     /// Scene file (default: the built-in open ocean).
     #[arg(long)]
     scene: Option<PathBuf>,
+    /// Address to listen on; port 0 picks a free port (printed on the first line of stdout).
+    #[arg(long, default_value = "127.0.0.1:4433", env = "SWELL_BIND")]
+    bind: SocketAddr,
     /// Tick rate, Hz.
     #[arg(long, default_value_t = 10.0)]
     tick_hz: f64,
-    /// Stop after this many seconds of wall time (default: run until killed).
+    /// Also write the bound address to this file.
+    #[arg(long)]
+    port_file: Option<PathBuf>,
+    /// Write the development certificate (DER) here; clients trust it with `--cert FILE`.
+    #[arg(long)]
+    cert_out: Option<PathBuf>,
+    /// Stop after this many seconds (default: run until SIGINT or SIGTERM).
     #[arg(long)]
     duration: Option<f64>,
     /// World time at start, s since the epoch (default: 0).
     #[arg(long, default_value_t = 0.0)]
     start_time: f64,
-    /// Print one JSON object per second on stdout instead of a log line on stderr.
+    /// Print one JSON status object per second on stdout.
     #[arg(long)]
     json: bool,
 }
@@ -62,7 +72,7 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Some(Command::Plan { scene, json }) => plan(&scene, json),
-        None => run(&cli.run),
+        None => run(cli.run),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
@@ -91,102 +101,27 @@ fn plan(path: &PathBuf, json: bool) -> anyhow::Result<()> {
     Ok(())
 }
 
-fn run(args: &RunArgs) -> anyhow::Result<()> {
-    if !(args.tick_hz.is_finite() && args.tick_hz > 0.0 && args.tick_hz <= 1000.0) {
-        anyhow::bail!("--tick-hz {}: must be a rate in (0, 1000] Hz", args.tick_hz);
-    }
-    let scene = load_scene(args.scene.as_ref())?;
-    let start = WorldTime::from_secs_f64(args.start_time).context("--start-time must be finite")?;
-    let mut sim = sim::Simulation::new(&scene, start)?;
-    let dt = 1.0 / args.tick_hz;
-    let period = Duration::from_secs_f64(dt);
-    eprintln!("swell-server: scene {:?}, {} ships, tick {} Hz", scene.name, sim.ships().len(), args.tick_hz);
-    let began = Instant::now();
-    let mut next = began;
-    let mut window = TickStats::default();
-    let mut last_report = began;
-    loop {
-        if args.duration.is_some_and(|d| began.elapsed().as_secs_f64() >= d) {
-            break;
-        }
-        let t0 = Instant::now();
-        // Jitter: how late this tick started against its schedule.
-        window.late_ms = window.late_ms.max(t0.saturating_duration_since(next).as_secs_f64() * 1e3);
-        sim.tick(dt);
-        let busy = t0.elapsed().as_secs_f64() * 1e3;
-        window.add(busy);
-        if last_report.elapsed() >= Duration::from_secs(1) {
-            report(&sim, &window, args.json);
-            window = TickStats::default();
-            last_report = Instant::now();
-        }
-        next += period;
-        let now = Instant::now();
-        if next > now {
-            std::thread::sleep(next - now);
-        } else {
-            next = now; // overloaded: do not try to catch up in a burst
-        }
-    }
-    report(&sim, &window, args.json);
-    Ok(())
-}
-
-/// Tick durations over one reporting window.
-#[derive(Debug, Default)]
-struct TickStats {
-    count: u32,
-    sum_ms: f64,
-    max_ms: f64,
-    late_ms: f64,
-}
-
-impl TickStats {
-    fn add(&mut self, ms: f64) {
-        self.count += 1;
-        self.sum_ms += ms;
-        self.max_ms = self.max_ms.max(ms);
-    }
-}
-
-fn report(sim: &sim::Simulation, w: &TickStats, json: bool) {
-    let mean = if w.count > 0 { w.sum_ms / w.count as f64 } else { 0.0 };
-    if json {
-        let ships: Vec<_> = sim
-            .ships()
-            .iter()
-            .map(|s| {
-                let p = &s.ship.pose;
-                serde_json::json!({
-                    "id": s.id,
-                    "position_m": p.position,
-                    "heading_rad": p.heading,
-                    "pitch_rad": p.pitch,
-                    "roll_rad": p.roll,
-                    "speed_mps": s.ship.sail.speed,
-                })
-            })
-            .collect();
-        let line = serde_json::json!({
-            "tick": sim.tick_number(),
-            "world_time_us": sim.time().as_micros(),
-            "tick_mean_ms": mean,
-            "tick_max_ms": w.max_ms,
-            "tick_late_ms": w.late_ms,
-            "counters": sim.counters(),
-            "ships": ships,
-        });
-        println!("{line}");
-    } else {
-        eprintln!(
-            "tick {} t {:.1} s: {} ticks, mean {:.2} ms, max {:.2} ms, late {:.2} ms, {} ships",
-            sim.tick_number(),
-            sim.time().as_secs_f64(),
-            w.count,
-            mean,
-            w.max_ms,
-            w.late_ms,
-            sim.ships().len()
-        );
-    }
+fn run(args: RunArgs) -> anyhow::Result<()> {
+    tracing_subscriber::fmt()
+        .with_writer(std::io::stderr)
+        .with_ansi(std::io::IsTerminal::is_terminal(&std::io::stderr()))
+        .with_env_filter(tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "info".into()))
+        .init();
+    let duration = match args.duration {
+        Some(d) if d.is_finite() && d >= 0.0 => Some(Duration::from_secs_f64(d)),
+        Some(d) => anyhow::bail!("--duration {d}: must be a non-negative number of seconds"),
+        None => None,
+    };
+    let opts = ServerOptions {
+        scene: load_scene(args.scene.as_ref())?,
+        bind: args.bind,
+        tick_hz: args.tick_hz,
+        start_time: WorldTime::from_secs_f64(args.start_time).context("--start-time must be finite")?,
+        duration,
+        json: args.json,
+        port_file: args.port_file,
+        cert_out: args.cert_out,
+    };
+    let runtime = tokio::runtime::Builder::new_multi_thread().worker_threads(2).enable_all().build()?;
+    runtime.block_on(serve(opts))
 }

@@ -1,18 +1,22 @@
 //! The server's simulation: the sea and the ships it owns, advanced one tick at a time.
 
-use swell_shared::buoyancy::{Ship, ShipInput, Wind};
+use swell_shared::buoyancy::{Ship, ShipClass, ShipInput, Wind};
+use swell_shared::net::protocol::{ShipState, Snapshot};
 use swell_shared::scene::Scene;
+use swell_shared::surface::WaterSurface;
 use swell_shared::{SeaState, WorldTime};
 
-/// One ship and its standing orders.
+/// One ship and its orders.
 #[derive(Debug)]
 pub struct ShipEntity {
     /// Stable id within this server.
     pub id: u32,
     /// The simulated ship.
     pub ship: Ship,
-    /// The input applied this tick.
+    /// The input applied from the next tick on.
     pub input: ShipInput,
+    /// The water height under the ship's centre at the last tick, m.
+    pub sea_height_m: f64,
 }
 
 /// Counters of the work done, for logs and plans.
@@ -20,7 +24,7 @@ pub struct ShipEntity {
 pub struct WorkCounters {
     /// Ticks run.
     pub ticks: u64,
-    /// Sea evaluations (one per tick with ships, or with a sea to serve).
+    /// Sea evaluations (one per tick with ships).
     pub sea_updates: u64,
     /// Plane fits (one per ship per tick).
     pub buoyancy_fits: u64,
@@ -31,9 +35,11 @@ pub struct WorkCounters {
 pub struct Simulation {
     sea: SeaState,
     ships: Vec<ShipEntity>,
+    classes: Vec<ShipClass>,
     wind: Wind,
     time: WorldTime,
     tick: u64,
+    next_id: u32,
     counters: WorkCounters,
 }
 
@@ -41,41 +47,110 @@ impl Simulation {
     /// Builds the world of a validated scene at world time `start`.
     pub fn new(scene: &Scene, start: WorldTime) -> anyhow::Result<Self> {
         let sea = SeaState::new(scene.world.clone())?;
-        let mut ships = Vec::new();
-        for (i, spawn) in scene.ships.iter().enumerate() {
-            let class = scene.class_of(spawn).expect("validated scene").clone();
-            let ship = Ship::new(class, spawn.x_m, spawn.y_m, spawn.heading_rad)?;
-            ships.push(ShipEntity { id: i as u32, ship, input: spawn.input() });
-        }
         // Ships sail in the local wind: the first spectrum's (the wind sea).
         let w = &scene.world.spectra[0];
         let wind = Wind { speed: w.wind_speed_mps, dir: w.wind_dir_rad };
-        Ok(Simulation { sea, ships, wind, time: start, tick: 0, counters: WorkCounters::default() })
+        let mut sim = Simulation {
+            sea,
+            ships: Vec::new(),
+            classes: scene.ship_classes.clone(),
+            wind,
+            time: start,
+            tick: 0,
+            next_id: 0,
+            counters: WorkCounters::default(),
+        };
+        for spawn in &scene.ships {
+            let class = scene.class_of(spawn).expect("validated scene").clone();
+            let id = sim.spawn(class, spawn.x_m, spawn.y_m, spawn.heading_rad)?;
+            sim.set_input(id, spawn.input());
+        }
+        Ok(sim)
     }
 
-    /// Advances by `dt` seconds. The phases, in order:
+    /// Adds a ship; returns its id.
+    pub fn spawn(&mut self, class: ShipClass, x: f64, y: f64, heading: f64) -> anyhow::Result<u32> {
+        let id = self.next_id;
+        self.next_id += 1;
+        let ship = Ship::new(class, x, y, heading)?;
+        self.ships.push(ShipEntity { id, ship, input: ShipInput::default(), sea_height_m: 0.0 });
+        Ok(id)
+    }
+
+    /// Adds a ship for a new player: the scene's first class (or a default sloop), placed on a
+    /// ring around the origin so that players do not spawn on top of each other.
+    pub fn spawn_player(&mut self) -> anyhow::Result<u32> {
+        let class = self.classes.first().cloned().unwrap_or_else(default_class);
+        let k = self.next_id as f64;
+        let (r, a) = (60.0 + 15.0 * k, 2.399_963 * k); // golden angle
+        self.spawn(class, r * a.cos(), r * a.sin(), a + std::f64::consts::FRAC_PI_2)
+    }
+
+    /// Sets a ship's input (clamped); false if there is no such ship.
+    pub fn set_input(&mut self, id: u32, input: ShipInput) -> bool {
+        match self.ships.iter_mut().find(|s| s.id == id) {
+            Some(s) => {
+                s.input = input.clamped();
+                true
+            }
+            None => false,
+        }
+    }
+
+    /// Advances to world time `t` (at least one microsecond later than now, else a no-op).
+    /// The phases, in order:
     ///
     /// 1. advance the clock (world time is integer microseconds);
-    /// 2. inputs: standing orders, clamped (network inputs join here);
-    /// 3. sample the sea: evaluate the cascades at the new time;
-    /// 4. sail, fit planes and spring every ship against that sea.
-    pub fn tick(&mut self, dt: f64) {
-        self.time = self.time.add_secs(dt);
+    /// 2. sample the sea: evaluate the cascades at the new time;
+    /// 3. sail, fit planes and spring every ship against that sea;
+    /// 4. measure the water height under every ship (sent in snapshots).
+    pub fn advance_to(&mut self, t: WorldTime) {
+        let dt = (t.as_micros() - self.time.as_micros()) as f64 * 1e-6;
+        if dt <= 0.0 {
+            return;
+        }
+        self.time = t;
         self.tick += 1;
         self.counters.ticks += 1;
-        for s in &mut self.ships {
-            s.input = s.input.clamped();
-        }
         if self.ships.is_empty() {
             return; // nothing to pose; the sea is a function of time for whoever asks
         }
-        self.sea.update(self.time);
+        self.sea.update(t);
         self.counters.sea_updates += 1;
-        let t = self.time.as_secs_f64();
+        let secs = t.as_secs_f64();
         for s in &mut self.ships {
-            s.ship.step(dt, s.input, self.wind, &self.sea, t);
+            s.ship.step(dt, s.input, self.wind, &self.sea, secs);
             self.counters.buoyancy_fits += 1;
+            s.sea_height_m = sea_height(&self.sea, s.ship.sail.x, s.ship.sail.y);
         }
+    }
+
+    /// Advances by `dt` seconds (rounded to the microsecond).
+    pub fn tick(&mut self, dt: f64) {
+        self.advance_to(self.time.add_secs(dt));
+    }
+
+    /// The snapshot of this tick: every ship's pose and the sea height under it.
+    pub fn snapshot(&self) -> Snapshot {
+        let ships = self
+            .ships
+            .iter()
+            .map(|s| {
+                let p = &s.ship.pose;
+                let (sin, cos) = s.ship.sail.heading.sin_cos();
+                let v = s.ship.sail.speed;
+                ShipState {
+                    id: s.id,
+                    position: p.position,
+                    velocity: [(v * cos) as f32, (v * sin) as f32, s.ship.spring.velocity[2] as f32],
+                    heading: p.heading as f32,
+                    pitch: p.pitch as f32,
+                    roll: p.roll as f32,
+                    sea_height_m: s.sea_height_m,
+                }
+            })
+            .collect();
+        Snapshot { tick: self.tick, server_time_us: self.time.as_micros(), ships }
     }
 
     /// The current world time.
@@ -96,5 +171,23 @@ impl Simulation {
     /// Work counters.
     pub fn counters(&self) -> WorkCounters {
         self.counters
+    }
+}
+
+/// The water height under `(x, y)` as every process computes it for the snapshots' check:
+/// [`WaterSurface::water_height`] of the sea (the robust query on the bilinear sea).
+pub fn sea_height(sea: &SeaState, x: f64, y: f64) -> f64 {
+    sea.water_height(x, y)
+}
+
+fn default_class() -> ShipClass {
+    ShipClass {
+        name: "sloop".into(),
+        length_m: 18.0,
+        beam_m: 5.5,
+        draft_m: 2.0,
+        mass_kg: 60_000.0,
+        block_coefficient: 0.45,
+        layout: swell_shared::buoyancy::SampleLayout::Grid { along: 4, across: 2 },
     }
 }

@@ -28,6 +28,7 @@ pub mod cascade;
 pub mod dispersion;
 pub mod hash;
 pub mod height;
+pub mod net;
 pub mod oracle;
 pub mod plan;
 pub mod sample;

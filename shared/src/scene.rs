@@ -147,6 +147,24 @@ pub fn parse(text: &str, origin: &str) -> Result<Scene, SceneError> {
     Ok(scene)
 }
 
+/// The world parameters as TOML text (what a Welcome carries).
+pub fn world_to_toml(world: &WorldParams) -> Result<String, SceneError> {
+    toml::to_string(world).map_err(|e| SceneError::Parse { origin: "world parameters".into(), message: e.to_string() })
+}
+
+/// World parameters from TOML text (a Welcome's), validated like a scene's.
+pub fn world_from_toml(text: &str, origin: &str) -> Result<WorldParams, SceneError> {
+    let mut world: WorldParams = toml::from_str(text)
+        .map_err(|e| SceneError::Parse { origin: origin.into(), message: e.to_string().trim_end().to_string() })?;
+    validate_world(&mut world).map_err(|(field, value, reason)| SceneError::Invalid {
+        origin: origin.into(),
+        field,
+        value,
+        reason,
+    })?;
+    Ok(world)
+}
+
 type FieldError = (String, String, String);
 
 fn check(ok: bool, field: impl Into<String>, value: f64, reason: &str) -> Result<(), FieldError> {
@@ -334,6 +352,15 @@ x_m = 10.0
 y_m = -4.0
 sail = 0.5
 "#;
+
+    #[test]
+    fn world_round_trips_through_toml() {
+        for name in ["calm_lake", "open_ocean", "storm", "harbor_battle"] {
+            let s = load(format!("{}/../scenes/{name}.toml", env!("CARGO_MANIFEST_DIR"))).unwrap();
+            let text = world_to_toml(&s.world).unwrap();
+            assert_eq!(world_from_toml(&text, "welcome").unwrap(), s.world, "{name}");
+        }
+    }
 
     #[test]
     fn ships_are_validated() {

@@ -66,15 +66,21 @@ fn invalid_scene_is_a_clear_error_not_a_panic() {
 
 #[test]
 fn server_runs_the_default_scene_and_poses_its_ships() {
-    let out = util::run("swell-server", &["--duration", "2.2", "--tick-hz", "10", "--json"]);
+    let out = util::run("swell-server", &["--bind", "127.0.0.1:0", "--duration", "2.2", "--tick-hz", "10", "--json"]);
     assert!(out.status.success(), "{}", util::stderr(&out));
-    let lines: Vec<Value> = util::stdout(&out).lines().map(|l| serde_json::from_str(l).expect("JSON line")).collect();
-    assert!(lines.len() >= 2, "expected a line per second and a final one: {lines:?}");
+    let text = util::stdout(&out);
+    let mut lines = text.lines();
+    let first = lines.next().expect("a first line");
+    assert!(first.starts_with("listening 127.0.0.1:"), "first line: {first}");
+    let lines: Vec<Value> = lines.map(|l| serde_json::from_str(l).expect("JSON line")).collect();
+    assert!(!lines.is_empty(), "expected a status line a second");
     let last = lines.last().unwrap();
     let ticks = last["tick"].as_u64().unwrap();
-    // 2.2 s at 10 Hz on a loaded machine: at least 10 ticks, never more than 23.
+    // 2 s at 10 Hz on a loaded machine: at least 10 ticks, never more than 23.
     assert!((10..=23).contains(&ticks), "ticks {ticks}");
-    assert_eq!(last["world_time_us"].as_i64().unwrap(), ticks as i64 * 100_000);
+    // World time is a whole number of ticks; a late tick covers the gap, so never less.
+    let t = last["world_time_us"].as_i64().unwrap();
+    assert!(t % 100_000 == 0 && t >= ticks as i64 * 100_000, "world time {t} after {ticks} ticks");
     let ships = last["ships"].as_array().unwrap();
     assert_eq!(ships.len(), 2);
     for s in ships {

@@ -1,3 +1,6 @@
+// Each test binary uses a different part of this module.
+#![allow(dead_code)]
+
 //! Finding and running the workspace's binaries (in the manner of ripgrep's test util).
 
 use std::path::PathBuf;
@@ -61,3 +64,4 @@ pub fn stdout(o: &Output) -> String {
 pub fn stderr(o: &Output) -> String {
     String::from_utf8_lossy(&o.stderr).into_owned()
 }
+pub mod relay;

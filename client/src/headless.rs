@@ -1,0 +1,261 @@
+//! The headless client: connect, sync the clock, compute the sea on the CPU from the
+//! Welcome, interpolate snapshots, and measure how well all of it agrees with the server.
+
+use std::collections::{BTreeMap, VecDeque};
+use std::net::SocketAddr;
+use std::path::PathBuf;
+use std::time::{Duration, Instant};
+
+use anyhow::Context;
+use bytes::Bytes;
+use serde_json::json;
+use swell_server::{frame, tls};
+use swell_shared::net::clock::{ClockSample, ClockSync};
+use swell_shared::net::codec;
+use swell_shared::net::protocol::{
+    ClientHello, ClientMessage, ClockPing, Event, Input, ServerMessage, Snapshot, PROTOCOL_VERSION,
+};
+use swell_shared::net::validate::decode_checked;
+use swell_shared::surface::WaterSurface;
+use swell_shared::{scene, SeaState, WorldTime};
+
+/// What the headless client does.
+#[derive(Debug, Clone)]
+pub struct HeadlessOptions {
+    /// Server address.
+    pub connect: SocketAddr,
+    /// The server's certificate (DER), the only one trusted.
+    pub cert: PathBuf,
+    /// Seconds to stay connected.
+    pub duration: f64,
+    /// Print JSON lines instead of text.
+    pub json: bool,
+    /// Offset injected into this client's own clock, ms.
+    pub clock_skew_ms: f64,
+    /// Resume token from an earlier Welcome.
+    pub resume: Option<u64>,
+    /// Interpolation delay behind the newest snapshot, ms.
+    pub interp_delay_ms: f64,
+    /// Write `tick digest` lines of every decoded snapshot here.
+    pub snapshot_log: Option<PathBuf>,
+    /// Helm and sail to send.
+    pub helm: f32,
+    /// Sail setting to send.
+    pub sail: f32,
+}
+
+/// The client's own clock: Unix time in microseconds plus the injected skew.
+#[derive(Debug, Clone, Copy)]
+struct LocalClock {
+    skew_us: i64,
+}
+
+impl LocalClock {
+    fn now_us(&self) -> i64 {
+        let unix =
+            std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0, |d| d.as_micros() as i64);
+        unix + self.skew_us
+    }
+}
+
+/// Running measurements.
+#[derive(Debug, Default)]
+struct Stats {
+    received: u64,
+    ticks: BTreeMap<u64, ()>,
+    sea_disagreement_m: f64,
+    sea_checks: u64,
+    interp_err_m: f64,
+    interp_checks: u64,
+    rtt_ms: Vec<f64>,
+    decode_errors: u64,
+}
+
+/// Runs the headless client; returns the summary object.
+pub async fn run(opts: HeadlessOptions) -> anyhow::Result<serde_json::Value> {
+    let clock = LocalClock { skew_us: (opts.clock_skew_ms * 1e3).round() as i64 };
+    let cert =
+        std::fs::read(&opts.cert).with_context(|| format!("reading the server certificate {}", opts.cert.display()))?;
+    let mut endpoint = quinn::Endpoint::client("127.0.0.1:0".parse().expect("address"))?;
+    endpoint.set_default_client_config(tls::client_config(cert.into())?);
+    let conn = endpoint.connect(opts.connect, "localhost")?.await.context("connecting")?;
+    let (mut send, mut recv) = conn.open_bi().await?;
+    frame::write(
+        &mut send,
+        &ClientMessage::Hello(ClientHello {
+            protocol_version: PROTOCOL_VERSION,
+            client_name: "headless".into(),
+            resume_token: opts.resume,
+        }),
+    )
+    .await?;
+    let welcome = match frame::read::<ServerMessage>(&mut recv).await?.context("the server closed before Welcome")? {
+        ServerMessage::Welcome(w) => w,
+        ServerMessage::Rejected { reason } => anyhow::bail!("rejected by the server: {reason}"),
+        other => anyhow::bail!("expected Welcome, got {other:?}"),
+    };
+    let world = scene::world_from_toml(&welcome.world_toml, "Welcome.world_toml")?;
+    let mut sea = SeaState::new(world)?;
+    let true_offset_ms = opts.clock_skew_ms;
+    let mut sync = ClockSync::new();
+    let mut stats = Stats::default();
+    let mut history: VecDeque<Snapshot> = VecDeque::new();
+    let mut log = match &opts.snapshot_log {
+        Some(p) => Some(std::fs::File::create(p)?),
+        None => None,
+    };
+    let started = Instant::now();
+    let end = started + Duration::from_secs_f64(opts.duration);
+    let mut ping = tokio::time::interval(Duration::from_millis(100));
+    let mut second = tokio::time::interval(Duration::from_secs(1));
+    second.tick().await;
+    let mut seq = 0u32;
+    let mut shutdown = None;
+    // Offsets are reported as "client clock minus server clock" once the world epoch is
+    // taken out, so the true value is exactly the injected skew.
+    let est_offset_ms =
+        |sync: &ClockSync, local: i64| sync.offset_us(local).map(|o| -(o + welcome.epoch_unix_us as f64) / 1e3);
+    loop {
+        tokio::select! {
+            _ = tokio::time::sleep_until(end.into()) => break,
+            _ = ping.tick() => {
+                seq = seq.wrapping_add(1);
+                let msgs = [
+                    ClientMessage::Ping(ClockPing { client_send_us: clock.now_us(), seq }),
+                    ClientMessage::Input(Input { seq, helm: opts.helm, sail: opts.sail }),
+                ];
+                for m in msgs {
+                    let _ = conn.send_datagram(Bytes::from(codec::encode(&m)?));
+                }
+            }
+            _ = second.tick() => {
+                if opts.json {
+                    let local = clock.now_us();
+                    println!("{}", json!({
+                        "t_s": started.elapsed().as_secs_f64(),
+                        "clock_offset_est_ms": est_offset_ms(&sync, local),
+                        "clock_uncertainty_ms": sync.uncertainty_us().map(|u| u / 1e3),
+                        "locked": sync.locked(),
+                        "snapshots_received": stats.received,
+                        "own_ship": own_pose(&history, welcome.your_ship, sync.server_time(local), opts.interp_delay_ms),
+                    }));
+                }
+            }
+            ev = frame::read::<ServerMessage>(&mut recv) => match ev {
+                Ok(Some(ServerMessage::Event(Event::ServerShutdown { reason }))) => { shutdown = Some(reason); break; }
+                Ok(Some(_)) => {}
+                Ok(None) | Err(_) => break,
+            },
+            dg = conn.read_datagram() => {
+                let Ok(bytes) = dg else { break };
+                let t3 = clock.now_us();
+                match decode_checked::<ServerMessage>(&bytes) {
+                    Ok(ServerMessage::Pong(p)) => {
+                        if let Ok(s) = ClockSample::from_exchange(p.client_send_us, p.server_recv_us, p.server_send_us, t3) {
+                            stats.rtt_ms.push(s.delay_us as f64 / 1e3);
+                            let _ = sync.add_sample(s);
+                        }
+                    }
+                    Ok(ServerMessage::Snapshot(s)) => on_snapshot(s, &mut sea, &mut history, &mut stats, log.as_mut())?,
+                    Ok(_) => {}
+                    Err(_) => stats.decode_errors += 1,
+                }
+            }
+        }
+    }
+    conn.close(0u32.into(), b"bye");
+    endpoint.wait_idle().await;
+    let local = clock.now_us();
+    let span = stats.ticks.keys().next().zip(stats.ticks.keys().next_back()).map_or(0, |(a, b)| b - a + 1);
+    stats.rtt_ms.sort_by(f64::total_cmp);
+    Ok(json!({
+        "summary": {
+            "ship_id": welcome.your_ship,
+            "resume_token": welcome.resume_token,
+            "clock_offset_est_ms": est_offset_ms(&sync, local),
+            "clock_offset_true_ms": true_offset_ms,
+            "clock_uncertainty_ms": sync.uncertainty_us().map(|u| u / 1e3),
+            "clock_drift_ppm": sync.drift_ppm(),
+            "rtt_ms": stats.rtt_ms.get(stats.rtt_ms.len() / 2),
+            "rtt_min_ms": stats.rtt_ms.first(),
+            "snapshots_received": stats.received,
+            "snapshots_lost": span.saturating_sub(stats.ticks.len() as u64),
+            "sea_height_disagreement_m": stats.sea_disagreement_m,
+            "sea_height_checks": stats.sea_checks,
+            "interp_pose_err_m": stats.interp_err_m,
+            "interp_checks": stats.interp_checks,
+            "decode_errors": stats.decode_errors,
+            "server_shutdown": shutdown,
+        }
+    }))
+}
+
+/// Checks a snapshot against the client's own sea, logs its digest, and measures what
+/// interpolation would have shown had it been lost.
+fn on_snapshot(
+    mut s: Snapshot,
+    sea: &mut SeaState,
+    history: &mut VecDeque<Snapshot>,
+    stats: &mut Stats,
+    log: Option<&mut std::fs::File>,
+) -> anyhow::Result<()> {
+    if stats.ticks.insert(s.tick, ()).is_some() || history.back().is_some_and(|b| b.tick >= s.tick) {
+        return Ok(()); // duplicate or out of order: the newer state is already applied
+    }
+    stats.received += 1;
+    s.ships.sort_by_key(|x| x.id); // canonical order: the server sorts by distance from us
+    if let Some(f) = log {
+        use std::io::Write;
+        let canonical = codec::encode(&s)?;
+        writeln!(f, "{} {}", s.tick, tls::fingerprint(&canonical))?;
+    }
+    sea.update(WorldTime::from_micros(s.server_time_us));
+    for ship in &s.ships {
+        let own = sea.water_height(ship.position[0], ship.position[1]);
+        stats.sea_disagreement_m = stats.sea_disagreement_m.max((own - ship.sea_height_m).abs());
+        stats.sea_checks += 1;
+    }
+    history.push_back(s);
+    if history.len() > 64 {
+        history.pop_front();
+    }
+    // The middle of the last three: interpolate it from its neighbours alone.
+    if history.len() >= 3 {
+        let n = history.len();
+        let (a, m, b) = (&history[n - 3], &history[n - 2], &history[n - 1]);
+        for ship in &m.ships {
+            if let Some(p) = interpolate(a, b, ship.id, m.server_time_us) {
+                let e = ((p[0] - ship.position[0]).powi(2)
+                    + (p[1] - ship.position[1]).powi(2)
+                    + (p[2] - ship.position[2]).powi(2))
+                .sqrt();
+                stats.interp_err_m = stats.interp_err_m.max(e);
+                stats.interp_checks += 1;
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Linear interpolation of a ship's position between two snapshots at `t_us`.
+fn interpolate(a: &Snapshot, b: &Snapshot, id: u32, t_us: i64) -> Option<[f64; 3]> {
+    let pa = a.ships.iter().find(|s| s.id == id)?.position;
+    let pb = b.ships.iter().find(|s| s.id == id)?.position;
+    let span = (b.server_time_us - a.server_time_us) as f64;
+    if span <= 0.0 {
+        return None;
+    }
+    let u = ((t_us - a.server_time_us) as f64 / span).clamp(0.0, 1.0);
+    Some([pa[0] + u * (pb[0] - pa[0]), pa[1] + u * (pb[1] - pa[1]), pa[2] + u * (pb[2] - pa[2])])
+}
+
+/// The own ship's interpolated position at render time (estimated server time minus the
+/// interpolation delay).
+fn own_pose(history: &VecDeque<Snapshot>, id: u32, server_now: Option<i64>, delay_ms: f64) -> Option<[f64; 3]> {
+    let render = server_now? - (delay_ms * 1e3) as i64;
+    let i = history.iter().position(|s| s.server_time_us > render)?;
+    if i == 0 {
+        return None;
+    }
+    interpolate(&history[i - 1], &history[i], id, render)
+}

@@ -1,0 +1,9 @@
+//! The Swell dedicated server as a library: the simulation, its QUIC endpoint and the TLS
+//! set-up. The `swell-server` binary is a thin shell over [`serve`]; the client embeds the
+//! same server for local play.
+
+pub mod clock;
+pub mod frame;
+pub mod serve;
+pub mod sim;
+pub mod tls;

@@ -1,0 +1,409 @@
+//! The QUIC server: accepts connections, runs the tick loop, sends snapshots.
+//!
+//! One connection per client (ALPN `swell/1`). The client opens one bidirectional stream
+//! for `Hello` / `Welcome` and the reliable events that follow; clock pings, inputs and
+//! snapshots travel as datagrams (see [`swell_shared::net::protocol`]). A connection's
+//! identity decides which ship its inputs steer; nothing in a payload can. A client that
+//! reconnects with the resume token of its Welcome gets its ship back.
+
+use std::collections::HashMap;
+use std::net::SocketAddr;
+use std::path::PathBuf;
+use std::sync::{Arc, Mutex};
+use std::time::Duration;
+
+use anyhow::Context;
+use bytes::Bytes;
+use swell_shared::buoyancy::ShipInput;
+use swell_shared::net::codec;
+use swell_shared::net::protocol::{ClientMessage, ClockPong, Event, ServerMessage, Welcome, PROTOCOL_VERSION};
+use swell_shared::net::validate::{check_version, decode_checked};
+use swell_shared::scene::{self, Scene};
+use swell_shared::WorldTime;
+use tokio::sync::{mpsc, watch};
+use tracing::{debug, info, warn};
+
+use crate::clock::ServerClock;
+use crate::frame;
+use crate::sim::Simulation;
+use crate::tls;
+
+/// How to run a server.
+#[derive(Debug, Clone)]
+pub struct ServerOptions {
+    /// The validated scene.
+    pub scene: Scene,
+    /// Address to bind (port 0 picks a free one).
+    pub bind: SocketAddr,
+    /// Tick rate, Hz.
+    pub tick_hz: f64,
+    /// World time at start.
+    pub start_time: WorldTime,
+    /// Stop after this long (None: until a signal).
+    pub duration: Option<Duration>,
+    /// Print a JSON status line a second on stdout.
+    pub json: bool,
+    /// Also write the bound address here.
+    pub port_file: Option<PathBuf>,
+    /// Write the certificate (DER) here (default: a file in the temporary folder).
+    pub cert_out: Option<PathBuf>,
+}
+
+/// A connected client, as the tick loop sees it.
+#[derive(Debug)]
+struct Client {
+    connection: quinn::Connection,
+    ship: u32,
+    events: mpsc::UnboundedSender<Event>,
+}
+
+/// Everything the tasks share.
+#[derive(Debug)]
+struct Shared {
+    sim: Simulation,
+    clients: HashMap<usize, Client>,
+    /// resume token -> ship
+    tokens: HashMap<u64, u32>,
+}
+
+type State = Arc<Mutex<Shared>>;
+
+fn random_u64() -> u64 {
+    let mut b = [0u8; 8];
+    ring::rand::SecureRandom::fill(&ring::rand::SystemRandom::new(), &mut b).expect("system randomness");
+    u64::from_le_bytes(b)
+}
+
+/// Runs a server until its duration ends or SIGINT/SIGTERM arrives.
+pub async fn serve(opts: ServerOptions) -> anyhow::Result<()> {
+    if !(opts.tick_hz.is_finite() && opts.tick_hz > 0.0 && opts.tick_hz <= 1000.0) {
+        anyhow::bail!("--tick-hz {}: must be a rate in (0, 1000] Hz", opts.tick_hz);
+    }
+    let (config, cert) = tls::server_config()?;
+    let endpoint = quinn::Endpoint::server(config, opts.bind).with_context(|| format!("binding {}", opts.bind))?;
+    let addr = endpoint.local_addr()?;
+    println!("listening {addr}");
+    if let Some(p) = &opts.port_file {
+        std::fs::write(p, addr.to_string()).with_context(|| format!("writing {}", p.display()))?;
+    }
+    let cert_path =
+        opts.cert_out.clone().unwrap_or_else(|| std::env::temp_dir().join(format!("swell-server-{}.der", addr.port())));
+    std::fs::write(&cert_path, cert.as_ref()).with_context(|| format!("writing {}", cert_path.display()))?;
+    info!(%addr, cert = %cert_path.display(), sha256 = %tls::fingerprint(cert.as_ref()), "listening; clients trust the certificate with --cert");
+
+    let clock = ServerClock::new(opts.start_time);
+    let sim = Simulation::new(&opts.scene, opts.start_time)?;
+    let state: State = Arc::new(Mutex::new(Shared { sim, clients: HashMap::new(), tokens: HashMap::new() }));
+    let world_toml = scene::world_to_toml(&opts.scene.world)?;
+    let (stop_tx, stop_rx) = watch::channel(false);
+
+    let acceptor = {
+        let (endpoint, state, stop) = (endpoint.clone(), state.clone(), stop_rx.clone());
+        let welcome = WelcomeTemplate { world_toml, seed: opts.scene.world.seed, tick_hz: opts.tick_hz };
+        tokio::spawn(accept_loop(endpoint, state, clock, welcome, stop))
+    };
+    let reason = tick_loop(&opts, &state, clock, stop_rx.clone()).await;
+    info!(reason, "shutting down");
+    let _ = stop_tx.send(true);
+    {
+        let st = state.lock().expect("state lock");
+        for c in st.clients.values() {
+            let _ = c.events.send(Event::ServerShutdown { reason: reason.to_string() });
+        }
+    }
+    // Let the shutdown events leave, then close every connection and wait for the peers.
+    tokio::time::sleep(Duration::from_millis(100)).await;
+    endpoint.close(0u32.into(), b"server shutting down");
+    let _ = tokio::time::timeout(Duration::from_secs(2), endpoint.wait_idle()).await;
+    acceptor.abort();
+    let _ = std::fs::remove_file(&cert_path);
+    Ok(())
+}
+
+/// What every Welcome shares.
+#[derive(Debug, Clone)]
+struct WelcomeTemplate {
+    world_toml: String,
+    seed: u64,
+    tick_hz: f64,
+}
+
+async fn accept_loop(
+    endpoint: quinn::Endpoint,
+    state: State,
+    clock: ServerClock,
+    welcome: WelcomeTemplate,
+    stop: watch::Receiver<bool>,
+) {
+    let mut next_id = 0usize;
+    while let Some(incoming) = endpoint.accept().await {
+        let id = next_id;
+        next_id += 1;
+        let (state, welcome, stop) = (state.clone(), welcome.clone(), stop.clone());
+        tokio::spawn(async move {
+            let remote = incoming.remote_address();
+            match connection(incoming, id, state.clone(), clock, welcome, stop).await {
+                Ok(()) => info!(%remote, conn = id, "disconnected"),
+                Err(e) => info!(%remote, conn = id, error = %format!("{e:#}"), "connection closed"),
+            }
+            let mut st = state.lock().expect("state lock");
+            if let Some(c) = st.clients.remove(&id) {
+                // The ship drifts to a stop, and waits for its owner to come back.
+                st.sim.set_input(c.ship, ShipInput::default());
+            }
+        });
+    }
+}
+
+async fn connection(
+    incoming: quinn::Incoming,
+    id: usize,
+    state: State,
+    clock: ServerClock,
+    welcome: WelcomeTemplate,
+    mut stop: watch::Receiver<bool>,
+) -> anyhow::Result<()> {
+    let conn = incoming.await?;
+    let remote = conn.remote_address();
+    info!(%remote, conn = id, "connected");
+    let (mut send, mut recv) = tokio::time::timeout(Duration::from_secs(5), conn.accept_bi())
+        .await
+        .context("no hello stream within 5 s")??;
+    let hello = match tokio::time::timeout(Duration::from_secs(5), frame::read::<ClientMessage>(&mut recv))
+        .await
+        .context("no hello within 5 s")??
+    {
+        Some(ClientMessage::Hello(h)) => h,
+        other => anyhow::bail!("expected Hello, got {other:?}"),
+    };
+    if let Err(e) = check_version(&hello) {
+        frame::write(&mut send, &ServerMessage::Rejected { reason: e.to_string() }).await?;
+        let _ = send.finish();
+        anyhow::bail!("rejected: {e}");
+    }
+    let (ship, token, resumed) = {
+        let mut st = state.lock().expect("state lock");
+        let known = hello.resume_token.and_then(|t| st.tokens.get(&t).copied().map(|s| (s, t)));
+        let taken = known.is_some_and(|(s, _)| st.clients.values().any(|c| c.ship == s));
+        match known {
+            Some((s, t)) if !taken => (s, t, true),
+            _ => {
+                let s = st.sim.spawn_player()?;
+                let t = random_u64();
+                st.tokens.insert(t, s);
+                (s, t, false)
+            }
+        }
+    };
+    frame::write(
+        &mut send,
+        &ServerMessage::Welcome(Welcome {
+            protocol_version: PROTOCOL_VERSION,
+            server_tick_hz: welcome.tick_hz,
+            world_toml: welcome.world_toml,
+            seed: welcome.seed,
+            epoch_unix_us: epoch_unix_us(clock),
+            your_ship: ship,
+            resume_token: token,
+            server_time_us: clock.now().as_micros(),
+        }),
+    )
+    .await?;
+    info!(%remote, conn = id, ship, resumed, client = %hello.client_name, "welcomed");
+    let (events_tx, mut events_rx) = mpsc::unbounded_channel();
+    state.lock().expect("state lock").clients.insert(id, Client { connection: conn.clone(), ship, events: events_tx });
+    let writer = tokio::spawn(async move {
+        while let Some(ev) = events_rx.recv().await {
+            if frame::write(&mut send, &ServerMessage::Event(ev)).await.is_err() {
+                break;
+            }
+        }
+        let _ = send.finish();
+    });
+    let mut last_seq = None;
+    let mut rejected = 0u64;
+    loop {
+        tokio::select! {
+            dg = conn.read_datagram() => {
+                let bytes = match dg {
+                    Ok(b) => b,
+                    Err(quinn::ConnectionError::ApplicationClosed(_)) | Err(quinn::ConnectionError::LocallyClosed) => break,
+                    Err(e) => return Err(e.into()),
+                };
+                let t_recv = clock.now().as_micros();
+                match decode_checked::<ClientMessage>(&bytes) {
+                    Ok(ClientMessage::Ping(p)) => {
+                        let pong = ClockPong::reply(&p, t_recv, clock.now().as_micros());
+                        let _ = conn.send_datagram(Bytes::from(codec::encode(&ServerMessage::Pong(pong))?));
+                    }
+                    Ok(ClientMessage::Input(i)) => {
+                        if last_seq.is_none_or(|s| i.seq > s) {
+                            last_seq = Some(i.seq);
+                            let i = i.sanitize();
+                            state.lock().expect("state lock").sim.set_input(ship, ShipInput { helm: i.helm as f64, sail: i.sail as f64 });
+                        }
+                    }
+                    Ok(ClientMessage::Hello(_)) => debug!(conn = id, "second hello ignored"),
+                    Err(e) => {
+                        rejected += 1;
+                        if rejected.is_power_of_two() {
+                            warn!(conn = id, rejected, error = %e, "malformed datagram dropped");
+                        }
+                    }
+                }
+            }
+            _ = stop.changed() => break,
+        }
+    }
+    writer.abort();
+    Ok(())
+}
+
+fn epoch_unix_us(clock: ServerClock) -> i64 {
+    let unix = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0, |d| d.as_micros() as i64);
+    unix - clock.now().as_micros()
+}
+
+/// Tick durations over one reporting window.
+#[derive(Debug, Default)]
+struct TickStats {
+    count: u32,
+    sum_ms: f64,
+    max_ms: f64,
+    late_ms: f64,
+    skipped: u64,
+}
+
+/// The fixed-rate loop. World time of tick `k` is `start + k dt` in whole microseconds; a
+/// tick that starts late runs the sim over the whole gap in one step (the spring is exact
+/// for any step), so world time never falls behind the clock. Returns why it stopped.
+async fn tick_loop(
+    opts: &ServerOptions,
+    state: &State,
+    clock: ServerClock,
+    mut stop: watch::Receiver<bool>,
+) -> &'static str {
+    let dt_us = ((1e6 / opts.tick_hz).round() as i64).max(1);
+    let start = clock.start();
+    let period = Duration::from_micros(dt_us as u64);
+    let mut k: i64 = 0;
+    let mut window = TickStats::default();
+    let mut last_report = tokio::time::Instant::now();
+    let began = tokio::time::Instant::now();
+    let mut term = SigTerm::new();
+    loop {
+        let deadline = tokio::time::Instant::from_std(clock.started()) + period * (k as u32 + 1);
+        tokio::select! {
+            _ = tokio::time::sleep_until(deadline) => {}
+            _ = tokio::signal::ctrl_c() => return "SIGINT",
+            _ = term.recv() => return "SIGTERM",
+            _ = stop.changed() => return "stopped",
+        }
+        if opts.duration.is_some_and(|d| began.elapsed() >= d) {
+            return "duration reached";
+        }
+        let now = clock.now().as_micros() - start.as_micros();
+        let due = (now / dt_us).max(k + 1);
+        window.skipped += (due - k - 1) as u64;
+        window.late_ms = window.late_ms.max((now - due * dt_us) as f64 / 1e3);
+        k = due;
+        let t0 = std::time::Instant::now();
+        let t = WorldTime::from_micros(start.as_micros() + k * dt_us);
+        {
+            let mut st = state.lock().expect("state lock");
+            st.sim.advance_to(t);
+            broadcast(&st);
+        }
+        let ms = t0.elapsed().as_secs_f64() * 1e3;
+        window.count += 1;
+        window.sum_ms += ms;
+        window.max_ms = window.max_ms.max(ms);
+        if last_report.elapsed() >= Duration::from_secs(1) {
+            report(state, &window, opts.json);
+            window = TickStats::default();
+            last_report = tokio::time::Instant::now();
+        }
+    }
+}
+
+/// Sends this tick's snapshot to every client, fitted to its datagram size.
+fn broadcast(st: &Shared) {
+    if st.clients.is_empty() {
+        return;
+    }
+    let snapshot = st.sim.snapshot();
+    for c in st.clients.values() {
+        let Some(max) = c.connection.max_datagram_size() else { continue };
+        let centre = snapshot.ships.iter().find(|s| s.id == c.ship).map_or([0.0; 3], |s| s.position);
+        match snapshot.encode_within(max, centre) {
+            Ok(fitted) => {
+                let _ = c.connection.send_datagram(Bytes::from(fitted.bytes));
+            }
+            Err(e) => warn!(error = %e, "snapshot does not fit a datagram"),
+        }
+    }
+}
+
+/// SIGTERM where the platform has it; never elsewhere.
+struct SigTerm {
+    #[cfg(unix)]
+    signal: Option<tokio::signal::unix::Signal>,
+}
+
+impl SigTerm {
+    fn new() -> Self {
+        SigTerm {
+            #[cfg(unix)]
+            signal: tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate()).ok(),
+        }
+    }
+
+    async fn recv(&mut self) {
+        #[cfg(unix)]
+        if let Some(s) = self.signal.as_mut() {
+            s.recv().await;
+            return;
+        }
+        std::future::pending::<()>().await
+    }
+}
+
+fn report(state: &State, w: &TickStats, json: bool) {
+    let st = state.lock().expect("state lock");
+    let sim = &st.sim;
+    let mean = if w.count > 0 { w.sum_ms / w.count as f64 } else { 0.0 };
+    if json {
+        let ships: Vec<_> = sim
+            .ships()
+            .iter()
+            .map(|s| {
+                let p = &s.ship.pose;
+                serde_json::json!({
+                    "id": s.id, "position_m": p.position, "heading_rad": p.heading, "pitch_rad": p.pitch,
+                    "roll_rad": p.roll, "speed_mps": s.ship.sail.speed, "sea_height_m": s.sea_height_m,
+                })
+            })
+            .collect();
+        println!(
+            "{}",
+            serde_json::json!({
+                "tick": sim.tick_number(), "world_time_us": sim.time().as_micros(), "tick_mean_ms": mean,
+                "tick_max_ms": w.max_ms, "tick_late_ms": w.late_ms, "ticks_skipped": w.skipped,
+                "clients": st.clients.len(), "counters": sim.counters(), "ships": ships,
+            })
+        );
+    } else {
+        info!(
+            tick = sim.tick_number(),
+            t_s = sim.time().as_secs_f64(),
+            ticks = w.count,
+            mean_ms = format!("{mean:.2}"),
+            max_ms = format!("{:.2}", w.max_ms),
+            late_ms = format!("{:.2}", w.late_ms),
+            skipped = w.skipped,
+            clients = st.clients.len(),
+            ships = sim.ships().len(),
+            "tick"
+        );
+    }
+}

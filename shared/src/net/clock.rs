@@ -1,0 +1,339 @@
+//! NTP-style clock synchronisation (pure math; times are `i64` us).
+//!
+//! One ping/pong exchange gives t0 (client send), t1 (server receive),
+//! t2 (server send), t3 (client receive) and so a [`ClockSample`]:
+//! `offset = ((t1 - t0) + (t2 - t3)) / 2` (server minus client) and
+//! `delay = (t3 - t0) - (t2 - t1)` (round trip on the wire).
+//!
+//! [`ClockSync`] estimator:
+//! - **offset**: each sample splits into two legs, `t1 - t0 = offset + up`
+//!   and `t2 - t3 = offset - down`, so *every* sample bounds the offset from
+//!   both sides (up to the unknown minimum latencies). The estimate is the
+//!   midpoint of the tightest bounds, `(min(t1 - t0) + max(t2 - t3)) / 2`,
+//!   over the usable samples of the last [`WINDOW`], each first brought to a
+//!   common local time with the drift estimate. It is exact when the minimum
+//!   one-way latencies are equal (the usual NTP assumption); an asymmetry
+//!   `a` biases it by `a / 2`, which the uncertainty covers. Usable: no
+//!   older than the drift horizon, [`STALE_BUDGET_US`] / (3 x drift standard
+//!   deviation) (the newest [`LOCK_SAMPLES`] always count), and with delay
+//!   at most twice the minimum plus [`DELAY_SLACK_US`] (drops reordered,
+//!   queued or inconsistent samples).
+//! - **drift**: every [`BLOCK`] samples, the same leg midpoint over that
+//!   block goes into a long history (last [`HISTORY`] blocks); a
+//!   least-squares line through those points against local time gives the
+//!   drift once the history spans [`MIN_DRIFT_SPAN_US`] with
+//!   [`MIN_DRIFT_POINTS`] points. The fit is combined with a zero-mean prior
+//!   (standard deviation [`UNFITTED_DRIFT_PPM`] / 3) weighted by precision,
+//!   so a short noisy fit is shrunk toward 0; clamped to ±[`MAX_DRIFT_PPM`].
+//!   A point more than [`STEP_THRESHOLD_US`] off the previous one
+//!   (extrapolated) restarts the history: an offset step (route change) must
+//!   not be fitted as drift.
+//! - **uncertainty** (a bound, not a standard deviation): half the minimum
+//!   window delay (the most any path asymmetry can bias the estimate) + half
+//!   the range of the detrended offsets of the lowest-delay quartile of the
+//!   usable samples + the current gap between the applied (slewed) offset
+//!   and the estimate.
+//! - **locking**: locked after [`LOCK_SAMPLES`] samples. Before that,
+//!   [`ClockSync::server_time`] steps straight to the estimate (and may go
+//!   backwards). Once locked, the applied offset is slewed toward the
+//!   estimate by at most [`MAX_SLEW_PPM`] us per second of local time, so the
+//!   served server time never decreases as local time increases.
+
+use std::collections::VecDeque;
+
+use super::clock_fit::{block_point, envelope, fit_drift, horizon_us, posterior_drift};
+use super::protocol::ClockPong;
+
+/// Samples kept for the offset estimate.
+pub const WINDOW: usize = 64;
+/// Samples per drift block (one drift-history point per block).
+pub const BLOCK: usize = 8;
+/// Block minima kept for the drift fit.
+pub const HISTORY: usize = 128;
+/// Samples needed before the estimator locks.
+pub const LOCK_SAMPLES: usize = 8;
+/// Largest slew of the applied offset, us per second of local time (ppm).
+pub const MAX_SLEW_PPM: f64 = 500.0;
+/// Largest drift estimate accepted (ppm); must stay below [`MAX_SLEW_PPM`].
+pub const MAX_DRIFT_PPM: f64 = 400.0;
+/// Shortest drift-history span before the drift fit is used (us).
+pub const MIN_DRIFT_SPAN_US: i64 = 20_000_000;
+/// Fewest drift-history points before the drift fit is used.
+pub const MIN_DRIFT_POINTS: usize = 6;
+/// A block minimum this far (us) off the drift history's last point
+/// (extrapolated with the drift) is an offset step (e.g.
+/// a route change): the drift history restarts, so the step is not fitted
+/// as drift. Smaller steps are absorbed by the fit.
+pub const STEP_THRESHOLD_US: f64 = 15_000.0;
+/// Offset error (us) that drift uncertainty may add to a sample before it
+/// is too old to use.
+pub const STALE_BUDGET_US: f64 = 2_000.0;
+/// Three standard deviations of the zero-mean drift prior (ppm): the
+/// drift assumed possible before a fit exists.
+pub const UNFITTED_DRIFT_PPM: f64 = 100.0;
+/// Extra delay (us) beyond twice the minimum that a usable sample may have.
+pub const DELAY_SLACK_US: i64 = 10_000;
+/// Largest accepted round-trip delay or server processing time (us).
+pub const MAX_DELAY_US: i64 = 10_000_000;
+/// Largest accepted |offset| (us), about 142 years.
+pub const MAX_ABS_OFFSET_US: i64 = 1 << 52;
+
+/// Why a sample was rejected.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
+pub enum ClockError {
+    /// The round trip came out negative (clock jump or forged times).
+    #[error("negative delay {delay_us} us")]
+    NegativeDelay {
+        /// The computed delay.
+        delay_us: i64,
+    },
+    /// Delay or server processing time above [`MAX_DELAY_US`].
+    #[error("delay or processing time too large")]
+    DelayTooLarge,
+    /// The server claims to have sent before it received.
+    #[error("server send time precedes receive time")]
+    ServerTimeReversed,
+    /// |offset| above [`MAX_ABS_OFFSET_US`].
+    #[error("offset too large")]
+    OffsetTooLarge,
+    /// A sample with the same client send time is already in the window.
+    #[error("duplicate sample")]
+    Duplicate,
+}
+
+/// One offset/delay measurement.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ClockSample {
+    /// Client local send time t0 (us); identifies the exchange.
+    pub client_send_us: i64,
+    /// Local time the sample refers to: midpoint of t0 and t3 (us).
+    pub local_us: i64,
+    /// Estimated server time minus client time (us).
+    pub offset_us: f64,
+    /// Round-trip wire delay (us), >= 0.
+    pub delay_us: i64,
+}
+
+impl ClockSample {
+    /// Builds a sample from one exchange, rejecting impossible ones.
+    pub fn from_exchange(t0: i64, t1: i64, t2: i64, t3: i64) -> Result<Self, ClockError> {
+        let (a, b, c, d) = (t0 as i128, t1 as i128, t2 as i128, t3 as i128);
+        let processing = c - b;
+        if processing < 0 {
+            return Err(ClockError::ServerTimeReversed);
+        }
+        let delay = (d - a) - processing;
+        if delay < 0 {
+            let delay_us = delay.clamp(i64::MIN as i128, 0) as i64;
+            return Err(ClockError::NegativeDelay { delay_us });
+        }
+        if delay > MAX_DELAY_US as i128 || processing > MAX_DELAY_US as i128 {
+            return Err(ClockError::DelayTooLarge);
+        }
+        let twice_offset = (b - a) + (c - d);
+        if twice_offset.abs() > 2 * MAX_ABS_OFFSET_US as i128 {
+            return Err(ClockError::OffsetTooLarge);
+        }
+        Ok(Self {
+            client_send_us: t0,
+            // d >= a here, so the midpoint lies between two i64 values.
+            local_us: (a + (d - a) / 2) as i64,
+            offset_us: twice_offset as f64 / 2.0,
+            delay_us: delay as i64,
+        })
+    }
+}
+
+/// The current estimate, referred to local time `ref_local_us`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Estimate {
+    ref_local_us: i64,
+    offset_us: f64,
+    /// d(offset)/d(local), dimensionless.
+    drift: f64,
+    min_delay_us: i64,
+    spread_us: f64,
+}
+
+impl Estimate {
+    fn offset_at(&self, local_us: i64) -> f64 {
+        self.offset_us + self.drift * (local_us - self.ref_local_us) as f64
+    }
+}
+
+/// The offset actually served, and when it was last advanced.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Applied {
+    local_us: i64,
+    offset_us: f64,
+    served_us: i64,
+}
+
+/// Clock-offset estimator with drift and slewing (see module docs).
+#[derive(Debug, Clone, Default)]
+pub struct ClockSync {
+    window: VecDeque<ClockSample>,
+    block: Vec<ClockSample>,
+    history: VecDeque<ClockSample>,
+    estimate: Option<Estimate>,
+    applied: Option<Applied>,
+    locked: bool,
+}
+
+impl ClockSync {
+    /// An estimator with no samples.
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// Feeds a pong received at local time `local_recv_us`.
+    pub fn on_pong(&mut self, pong: &ClockPong, local_recv_us: i64) -> Result<(), ClockError> {
+        let (t0, t1, t2) = (pong.client_send_us, pong.server_recv_us, pong.server_send_us);
+        self.add_sample(ClockSample::from_exchange(t0, t1, t2, local_recv_us)?)
+    }
+
+    /// Adds a sample (duplicates of a windowed exchange are rejected).
+    pub fn add_sample(&mut self, sample: ClockSample) -> Result<(), ClockError> {
+        if self.window.iter().any(|s| s.client_send_us == sample.client_send_us) {
+            return Err(ClockError::Duplicate);
+        }
+        push_bounded(&mut self.window, sample, WINDOW);
+        self.block.push(sample);
+        if self.block.len() >= BLOCK {
+            self.close_block();
+        }
+        self.estimate = Some(self.compute_estimate());
+        self.locked |= self.window.len() >= LOCK_SAMPLES;
+        Ok(())
+    }
+
+    /// Whether enough samples arrived for slewed, monotonic serving.
+    pub fn locked(&self) -> bool {
+        self.locked
+    }
+
+    /// Estimated server time minus client time at `local_us` (us), with
+    /// drift; `None` before the first sample.
+    pub fn offset_us(&self, local_us: i64) -> Option<f64> {
+        self.estimate.map(|e| e.offset_at(local_us))
+    }
+
+    /// Estimated drift: d(offset)/d(local time) in ppm; positive means the
+    /// server clock runs faster than the local one. 0 until fitted.
+    pub fn drift_ppm(&self) -> f64 {
+        self.estimate.map_or(0.0, |e| e.drift * 1e6)
+    }
+
+    /// Error bound of the served time (us; see module docs), `None` before
+    /// the first sample.
+    pub fn uncertainty_us(&self) -> Option<f64> {
+        let e = self.estimate?;
+        let slew_gap = match (self.locked, self.applied) {
+            (true, Some(a)) => (e.offset_at(a.local_us) - a.offset_us).abs(),
+            _ => 0.0,
+        };
+        Some(e.min_delay_us as f64 / 2.0 + e.spread_us + slew_gap)
+    }
+
+    /// Server time (us) at local time `local_us`; `None` before the first
+    /// sample. Once locked, non-decreasing across calls.
+    pub fn server_time(&mut self, local_us: i64) -> Option<i64> {
+        let target = self.offset_us(local_us)?;
+        if !self.locked {
+            return Some(local_us.saturating_add(target.round() as i64));
+        }
+        let applied = match self.applied {
+            None => Applied { local_us, offset_us: target, served_us: i64::MIN },
+            Some(a) => slew(a, local_us, target),
+        };
+        let served = local_us.saturating_add(applied.offset_us.round() as i64);
+        let served = served.max(applied.served_us);
+        self.applied = Some(Applied { served_us: served, ..applied });
+        Some(served)
+    }
+
+    /// Moves the block's envelope point into the drift history, first
+    /// clearing the history if it shows an offset step (route change).
+    fn close_block(&mut self) {
+        let Some(best) = block_point(&self.block) else {
+            return;
+        };
+        self.block.clear();
+        if let Some(last) = self.history.back() {
+            let drift = self.estimate.map_or(0.0, |e| e.drift);
+            let predicted = last.offset_us + drift * (best.local_us - last.local_us) as f64;
+            if (best.offset_us - predicted).abs() > STEP_THRESHOLD_US {
+                self.history.clear();
+            }
+        }
+        push_bounded(&mut self.history, best, HISTORY);
+    }
+
+    fn compute_estimate(&self) -> Estimate {
+        let (drift, drift_sd) = posterior_drift(fit_drift(&self.history));
+        let ref_local_us = self.window.iter().map(|s| s.local_us).max().unwrap_or(0);
+        let env = envelope(&self.window, ref_local_us, drift, horizon_us(drift_sd));
+        Estimate {
+            ref_local_us,
+            offset_us: env.offset_us,
+            drift,
+            min_delay_us: self.window.iter().map(|s| s.delay_us).min().unwrap_or(0),
+            spread_us: env.spread_us,
+        }
+    }
+}
+
+fn push_bounded(queue: &mut VecDeque<ClockSample>, sample: ClockSample, cap: usize) {
+    if queue.len() >= cap {
+        queue.pop_front();
+    }
+    queue.push_back(sample);
+}
+
+/// Moves the applied offset toward `target` by at most the slew budget.
+fn slew(a: Applied, local_us: i64, target: f64) -> Applied {
+    if local_us <= a.local_us {
+        return a;
+    }
+    let budget = (local_us - a.local_us) as f64 * MAX_SLEW_PPM * 1e-6;
+    Applied { local_us, offset_us: a.offset_us + (target - a.offset_us).clamp(-budget, budget), served_us: a.served_us }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn exchange_math() {
+        // Server 1 s ahead, 40 ms up, 60 ms down, 5 ms processing.
+        let s = ClockSample::from_exchange(0, 1_040_000, 1_045_000, 105_000).unwrap();
+        assert_eq!(s.delay_us, 100_000);
+        assert_eq!(s.offset_us, 990_000.0); // biased by (up - down) / 2
+        assert_eq!(s.local_us, 52_500);
+    }
+
+    #[test]
+    fn impossible_exchanges_rejected() {
+        let neg = ClockSample::from_exchange(0, 10, 20, 5);
+        assert_eq!(neg, Err(ClockError::NegativeDelay { delay_us: -5 }));
+        assert_eq!(ClockSample::from_exchange(0, 20, 10, 50), Err(ClockError::ServerTimeReversed));
+        let slow = ClockSample::from_exchange(0, 0, 0, MAX_DELAY_US + 1);
+        assert_eq!(slow, Err(ClockError::DelayTooLarge));
+        let far = ClockSample::from_exchange(0, i64::MAX - 1, i64::MAX, 10);
+        assert!(far.is_err());
+        let extreme = ClockSample::from_exchange(i64::MIN, i64::MAX, i64::MAX, i64::MAX);
+        assert!(extreme.is_err());
+    }
+
+    #[test]
+    fn no_time_before_first_sample_and_duplicates_rejected() {
+        let mut sync = ClockSync::new();
+        assert_eq!(sync.server_time(0), None);
+        assert_eq!(sync.uncertainty_us(), None);
+        let s = ClockSample::from_exchange(0, 500, 600, 1_100).unwrap();
+        sync.add_sample(s).unwrap();
+        assert_eq!(sync.add_sample(s), Err(ClockError::Duplicate));
+        assert!(!sync.locked());
+        assert_eq!(sync.server_time(2_000), Some(2_000));
+    }
+}

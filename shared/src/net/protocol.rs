@@ -1,0 +1,201 @@
+//! Wire protocol types (serde; encoded only through [`super::codec`]).
+//!
+//! Units: metres, seconds, radians. Times are absolute `i64` microseconds
+//! since the world epoch (fields named `*_us`); floats never carry time.
+//!
+//! Transport split (one QUIC connection, ALPN [`ALPN`]):
+//! - **Reliable stream** (ordered, one encoded message per frame):
+//!   [`ClientMessage::Hello`], [`ServerMessage::Welcome`],
+//!   [`ServerMessage::Rejected`], [`ServerMessage::Event`]. Loss here would
+//!   desynchronise state, so these must arrive.
+//! - **Datagrams** (unreliable, newest wins): [`ClientMessage::Input`]
+//!   (sequenced, the server keeps the highest `seq`),
+//!   [`ClientMessage::Ping`] / [`ServerMessage::Pong`] (retransmission would
+//!   bias clock samples, so a lost ping is simply a lost sample) and
+//!   [`ServerMessage::Snapshot`] (fitted to the datagram size by
+//!   [`Snapshot::encode_within`]).
+//!
+//! The ship a client controls is identified by its connection, never by a
+//! field in [`Input`]. Every decoded message must pass
+//! [`super::validate::Validate`] before it touches game state.
+
+use serde::{Deserialize, Serialize};
+
+/// Protocol version; a peer with another version is rejected.
+pub const PROTOCOL_VERSION: u32 = 1;
+/// QUIC ALPN identifier.
+pub const ALPN: &[u8] = b"swell/1";
+
+/// First message from a client on the reliable stream.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ClientHello {
+    /// The client's [`PROTOCOL_VERSION`].
+    pub protocol_version: u32,
+    /// Display name (at most 256 bytes).
+    pub client_name: String,
+    /// Token from an earlier [`Welcome`] to take back the same ship.
+    pub resume_token: Option<u64>,
+}
+
+/// The server's answer to an accepted [`ClientHello`].
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Welcome {
+    /// The server's [`PROTOCOL_VERSION`].
+    pub protocol_version: u32,
+    /// Simulation tick rate (Hz).
+    pub server_tick_hz: f64,
+    /// World parameters as TOML text; the receiver parses and validates it.
+    pub world_toml: String,
+    /// World seed.
+    pub seed: u64,
+    /// Unix time (us) of the world epoch.
+    pub epoch_unix_us: i64,
+    /// Id of the ship this connection controls.
+    pub your_ship: u32,
+    /// Token to present in a later [`ClientHello::resume_token`].
+    pub resume_token: u64,
+    /// Server world time (us) when the Welcome was sent.
+    pub server_time_us: i64,
+}
+
+/// Clock-sync request (datagram).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct ClockPing {
+    /// Client local time (us) at send.
+    pub client_send_us: i64,
+    /// Sequence number, echoed in the pong.
+    pub seq: u32,
+}
+
+/// Clock-sync reply (datagram).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct ClockPong {
+    /// Echo of [`ClockPing::seq`].
+    pub seq: u32,
+    /// Echo of [`ClockPing::client_send_us`].
+    pub client_send_us: i64,
+    /// Server world time (us) when the ping arrived.
+    pub server_recv_us: i64,
+    /// Server world time (us) when the pong left.
+    pub server_send_us: i64,
+}
+
+impl ClockPong {
+    /// Builds the reply to `ping`.
+    pub fn reply(ping: &ClockPing, server_recv_us: i64, server_send_us: i64) -> Self {
+        Self { seq: ping.seq, client_send_us: ping.client_send_us, server_recv_us, server_send_us }
+    }
+}
+
+/// Control input for the connection's own ship (datagram).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Input {
+    /// Sequence number; the server ignores inputs older than the newest seen.
+    pub seq: u32,
+    /// Helm, -1 (full port) ..= 1 (full starboard).
+    pub helm: f32,
+    /// Sail / throttle, 0 ..= 1.
+    pub sail: f32,
+}
+
+impl Input {
+    /// Maps NaN/inf to 0 and clamps helm to [-1, 1] and sail to [0, 1].
+    pub fn sanitize(self) -> Self {
+        let finite = |x: f32| if x.is_finite() { x } else { 0.0 };
+        Self { seq: self.seq, helm: finite(self.helm).clamp(-1.0, 1.0), sail: finite(self.sail).clamp(0.0, 1.0) }
+    }
+}
+
+/// One ship's state in a [`Snapshot`].
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct ShipState {
+    /// Ship id.
+    pub id: u32,
+    /// Position (m), world frame, z up.
+    pub position: [f64; 3],
+    /// Velocity (m/s).
+    pub velocity: [f32; 3],
+    /// Heading (rad).
+    pub heading: f32,
+    /// Pitch (rad).
+    pub pitch: f32,
+    /// Roll (rad).
+    pub roll: f32,
+    /// Sea surface height (m) the server computed under the ship.
+    pub sea_height_m: f64,
+}
+
+/// World state at one tick (datagram).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Snapshot {
+    /// Simulation tick.
+    pub tick: u64,
+    /// Server world time (us) of this tick.
+    pub server_time_us: i64,
+    /// Ships (possibly only the nearest; see [`Snapshot::encode_within`]).
+    pub ships: Vec<ShipState>,
+}
+
+/// Discrete world events (reliable stream).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub enum Event {
+    /// An explosion on the sea surface.
+    Explosion {
+        /// Event id.
+        id: u64,
+        /// World time (us) of detonation.
+        time_us: i64,
+        /// Horizontal position (m).
+        position: [f64; 2],
+        /// Radius (m).
+        radius_m: f32,
+        /// Energy (J).
+        energy_j: f32,
+    },
+    /// A ship entered the world.
+    ShipSpawned {
+        /// Ship id.
+        id: u32,
+        /// Ship class name (at most 256 bytes).
+        class: String,
+    },
+    /// A ship left the world.
+    ShipRemoved {
+        /// Ship id.
+        id: u32,
+    },
+    /// The server is going away.
+    ServerShutdown {
+        /// Human-readable reason (at most 256 bytes).
+        reason: String,
+    },
+}
+
+/// Everything a client sends.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub enum ClientMessage {
+    /// Handshake (stream).
+    Hello(ClientHello),
+    /// Clock ping (datagram).
+    Ping(ClockPing),
+    /// Control input (datagram).
+    Input(Input),
+}
+
+/// Everything a server sends.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub enum ServerMessage {
+    /// Handshake accepted (stream).
+    Welcome(Welcome),
+    /// Handshake refused, e.g. version mismatch (stream); then close.
+    Rejected {
+        /// Human-readable reason (at most 256 bytes).
+        reason: String,
+    },
+    /// Clock pong (datagram).
+    Pong(ClockPong),
+    /// World snapshot (datagram).
+    Snapshot(Snapshot),
+    /// World event (stream).
+    Event(Event),
+}

@@ -1,0 +1,91 @@
+//! Test helpers: deterministic randomness and sample messages.
+
+use super::protocol::*;
+
+/// Seed used by every randomised test unless stated otherwise.
+pub const TEST_SEED: u64 = 0x5EE1_0CEA_2024_0001;
+
+/// SplitMix64 (Steele, Lea, Flood 2014): tiny, deterministic, good enough.
+#[derive(Debug, Clone)]
+pub struct SplitMix64(u64);
+
+impl SplitMix64 {
+    /// Generator starting from `seed`.
+    pub fn new(seed: u64) -> Self {
+        Self(seed)
+    }
+
+    /// Next 64 random bits.
+    pub fn next_u64(&mut self) -> u64 {
+        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        z ^ (z >> 31)
+    }
+
+    /// Uniform in [0, 1).
+    pub fn unit(&mut self) -> f64 {
+        (self.next_u64() >> 11) as f64 / (1u64 << 53) as f64
+    }
+
+    /// Uniform integer in [0, n); `n` > 0.
+    pub fn below(&mut self, n: u64) -> u64 {
+        self.next_u64() % n
+    }
+}
+
+/// A ship with distinct values in every field.
+pub fn ship(id: u32, x: f64) -> ShipState {
+    ShipState {
+        id,
+        position: [x, -2.5 * x, 0.75],
+        velocity: [1.0, -2.0, 0.125],
+        heading: 1.25,
+        pitch: -0.05,
+        roll: 0.1,
+        sea_height_m: 0.3,
+    }
+}
+
+/// One of every client message.
+pub fn client_messages() -> Vec<ClientMessage> {
+    vec![
+        ClientMessage::Hello(ClientHello {
+            protocol_version: PROTOCOL_VERSION,
+            client_name: "Ahab".into(),
+            resume_token: Some(42),
+        }),
+        ClientMessage::Ping(ClockPing { client_send_us: 1_234_567, seq: 9 }),
+        ClientMessage::Input(Input { seq: 3, helm: -0.5, sail: 0.75 }),
+    ]
+}
+
+/// One of every server message.
+pub fn server_messages() -> Vec<ServerMessage> {
+    let explosion =
+        Event::Explosion { id: 77, time_us: 5_000_000, position: [120.0, -40.5], radius_m: 12.0, energy_j: 4.0e9 };
+    vec![
+        ServerMessage::Welcome(Welcome {
+            protocol_version: PROTOCOL_VERSION,
+            server_tick_hz: 30.0,
+            world_toml: "[ocean]\ndepth_m = 4000.0\n".into(),
+            seed: 0xDEAD_BEEF,
+            epoch_unix_us: 1_700_000_000_000_000,
+            your_ship: 5,
+            resume_token: 99,
+            server_time_us: 10_000_000,
+        }),
+        ServerMessage::Rejected { reason: "version".into() },
+        ServerMessage::Pong(ClockPong { seq: 9, client_send_us: 1, server_recv_us: 2, server_send_us: 3 }),
+        ServerMessage::Snapshot(Snapshot {
+            tick: 1000,
+            server_time_us: 33_333_000,
+            ships: (0..5).map(|i| ship(i, i as f64 * 10.0)).collect(),
+        }),
+        ServerMessage::Event(explosion),
+        ServerMessage::Event(Event::ShipSpawned { id: 5, class: "sloop".into() }),
+        ServerMessage::Event(Event::ShipRemoved { id: 4 }),
+        ServerMessage::Event(Event::ServerShutdown { reason: "maintenance".into() }),
+    ]
+}
