@@ -42,6 +42,9 @@ pub struct HeadlessOptions {
     pub helm: f32,
     /// Sail setting to send.
     pub sail: f32,
+    /// Test aid: also send this many hostile datagrams a tick (random bytes, truncated
+    /// messages, NaN inputs), to prove the server shrugs them off.
+    pub hostile: u32,
 }
 
 /// The client's own clock: Unix time in microseconds plus the injected skew.
@@ -104,6 +107,16 @@ pub async fn run(opts: HeadlessOptions) -> anyhow::Result<serde_json::Value> {
         Some(p) => Some(std::fs::File::create(p)?),
         None => None,
     };
+    // Frames are read by their own task: a frame read is not cancel-safe, so it must not
+    // sit in the select below where other branches would drop it half-way.
+    let (events_tx, mut events) = tokio::sync::mpsc::unbounded_channel();
+    let reader = tokio::spawn(async move {
+        while let Ok(Some(msg)) = frame::read::<ServerMessage>(&mut recv).await {
+            if events_tx.send(msg).is_err() {
+                break;
+            }
+        }
+    });
     let started = Instant::now();
     let end = started + Duration::from_secs_f64(opts.duration);
     let mut ping = tokio::time::interval(Duration::from_millis(100));
@@ -127,6 +140,9 @@ pub async fn run(opts: HeadlessOptions) -> anyhow::Result<serde_json::Value> {
                 for m in msgs {
                     let _ = conn.send_datagram(Bytes::from(codec::encode(&m)?));
                 }
+                for i in 0..opts.hostile {
+                    let _ = conn.send_datagram(Bytes::from(hostile_datagram(seq, i)?));
+                }
             }
             _ = second.tick() => {
                 if opts.json {
@@ -141,10 +157,10 @@ pub async fn run(opts: HeadlessOptions) -> anyhow::Result<serde_json::Value> {
                     }));
                 }
             }
-            ev = frame::read::<ServerMessage>(&mut recv) => match ev {
-                Ok(Some(ServerMessage::Event(Event::ServerShutdown { reason }))) => { shutdown = Some(reason); break; }
-                Ok(Some(_)) => {}
-                Ok(None) | Err(_) => break,
+            ev = events.recv() => match ev {
+                Some(ServerMessage::Event(Event::ServerShutdown { reason })) => { shutdown = Some(reason); break; }
+                Some(_) => {}
+                None => break,
             },
             dg = conn.read_datagram() => {
                 let Ok(bytes) = dg else { break };
@@ -163,6 +179,7 @@ pub async fn run(opts: HeadlessOptions) -> anyhow::Result<serde_json::Value> {
             }
         }
     }
+    reader.abort();
     conn.close(0u32.into(), b"bye");
     endpoint.wait_idle().await;
     let local = clock.now_us();
@@ -235,6 +252,21 @@ fn on_snapshot(
         }
     }
     Ok(())
+}
+
+/// A hostile datagram: an input with NaN or huge values, a truncated message, or noise.
+fn hostile_datagram(seq: u32, i: u32) -> anyhow::Result<Vec<u8>> {
+    let h = swell_shared::hash::mix64(((seq as u64) << 32) | i as u64);
+    Ok(match h % 4 {
+        0 => codec::encode(&ClientMessage::Input(Input { seq: seq + 1_000_000, helm: f32::NAN, sail: f32::INFINITY }))?,
+        1 => codec::encode(&ClientMessage::Input(Input { seq: seq + 1_000_000, helm: 1e30, sail: -5.0 }))?,
+        2 => {
+            let mut b = codec::encode(&ClientMessage::Ping(ClockPing { client_send_us: i64::MAX, seq }))?;
+            b.truncate(b.len() / 2);
+            b
+        }
+        _ => (0..(h % 200) as usize).map(|k| swell_shared::hash::mix64(h ^ k as u64) as u8).collect(),
+    })
 }
 
 /// Linear interpolation of a ship's position between two snapshots at `t_us`.

@@ -59,6 +59,9 @@ struct Cli {
     /// Sail to send, 0 to 1.
     #[arg(long, default_value_t = 0.8)]
     sail: f32,
+    /// Test aid: hostile datagrams to send each tick alongside the real ones.
+    #[arg(long, default_value_t = 0, hide = true)]
+    hostile: u32,
 }
 
 #[derive(Subcommand, Debug)]
@@ -116,6 +119,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 snapshot_log: cli.snapshot_log,
                 helm: cli.helm,
                 sail: cli.sail,
+                hostile: cli.hostile.min(100),
             };
             let rt = tokio::runtime::Builder::new_current_thread().enable_all().build()?;
             let summary = rt.block_on(headless::run(opts))?;

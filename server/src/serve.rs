@@ -104,14 +104,19 @@ pub async fn serve(opts: ServerOptions) -> anyhow::Result<()> {
     };
     let reason = tick_loop(&opts, &state, clock, stop_rx.clone()).await;
     info!(reason, "shutting down");
-    let _ = stop_tx.send(true);
     {
         let st = state.lock().expect("state lock");
         for c in st.clients.values() {
             let _ = c.events.send(Event::ServerShutdown { reason: reason.to_string() });
         }
     }
-    // Let the shutdown events leave, then close every connection and wait for the peers.
+    // Each connection finishes its event stream (the shutdown event included) and ends;
+    // then the endpoint closes and waits for the peers to acknowledge.
+    let _ = stop_tx.send(true);
+    let deadline = tokio::time::Instant::now() + Duration::from_secs(2);
+    while !state.lock().expect("state lock").clients.is_empty() && tokio::time::Instant::now() < deadline {
+        tokio::time::sleep(Duration::from_millis(20)).await;
+    }
     tokio::time::sleep(Duration::from_millis(100)).await;
     endpoint.close(0u32.into(), b"server shutting down");
     let _ = tokio::time::timeout(Duration::from_secs(2), endpoint.wait_idle()).await;
@@ -146,11 +151,7 @@ async fn accept_loop(
                 Ok(()) => info!(%remote, conn = id, "disconnected"),
                 Err(e) => info!(%remote, conn = id, error = %format!("{e:#}"), "connection closed"),
             }
-            let mut st = state.lock().expect("state lock");
-            if let Some(c) = st.clients.remove(&id) {
-                // The ship drifts to a stop, and waits for its owner to come back.
-                st.sim.set_input(c.ship, ShipInput::default());
-            }
+            disconnect(&state, id);
         });
     }
 }
@@ -191,6 +192,11 @@ async fn connection(
                 let s = st.sim.spawn_player()?;
                 let t = random_u64();
                 st.tokens.insert(t, s);
+                let class =
+                    st.sim.ships().iter().find(|e| e.id == s).map_or(String::new(), |e| e.ship.class.name.clone());
+                for c in st.clients.values() {
+                    let _ = c.events.send(Event::ShipSpawned { id: s, class: class.clone() });
+                }
                 (s, t, false)
             }
         }
@@ -255,8 +261,19 @@ async fn connection(
             _ = stop.changed() => break,
         }
     }
-    writer.abort();
+    // Dropping the client's entry closes its event channel: the writer sends what is queued
+    // (a shutdown event, say), finishes the stream and ends.
+    disconnect(&state, id);
+    let _ = tokio::time::timeout(Duration::from_secs(1), writer).await;
     Ok(())
+}
+
+/// Forgets a connection; its ship drifts to a stop and waits for its owner to come back.
+fn disconnect(state: &State, id: usize) {
+    let mut st = state.lock().expect("state lock");
+    if let Some(c) = st.clients.remove(&id) {
+        st.sim.set_input(c.ship, ShipInput::default());
+    }
 }
 
 fn epoch_unix_us(clock: ServerClock) -> i64 {

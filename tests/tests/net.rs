@@ -154,3 +154,31 @@ fn sync_and_interpolation_survive_a_bad_link() {
     // A lost snapshot is bridged by its neighbours: ships move < 10 m/s, 0.2 s apart.
     assert!(f(&s, "interp_pose_err_m") < 0.15, "interpolation error {s}");
 }
+
+#[test]
+fn hostile_datagrams_and_sigterm() {
+    let dir = util::temp_dir("hostile");
+    let mut server = Server::start(&dir, "harbor_battle", 60);
+    let hostile =
+        client(server.addr, &server.cert, &["--duration", "4", "--hostile", "20", "--helm", "1", "--sail", "1"]);
+    let honest = client(server.addr, &server.cert, &["--duration", "30", "--clock-skew-ms", "1500"]);
+    let h = summary(hostile);
+    assert!(f(&h, "snapshots_received") > 20.0, "{h}");
+    // The server is still serving, then is told to stop: the honest client hears why.
+    std::thread::sleep(Duration::from_secs(2));
+    assert!(server.child.try_wait().unwrap().is_none(), "the server died");
+    let status = Command::new("kill").args(["-TERM", &server.child.id().to_string()]).status().unwrap();
+    assert!(status.success());
+    let s = summary(honest);
+    assert_eq!(s["server_shutdown"], "SIGTERM", "{s}");
+    assert!(f(&s, "sea_height_disagreement_m") < 1e-4, "{s}");
+    let code = server.child.wait().unwrap();
+    assert!(code.success(), "server exit {code:?}");
+    let log = std::fs::read_to_string(dir.join("server.log")).unwrap();
+    assert!(log.contains("malformed datagram dropped"), "no malformed datagram was logged:\n{log}");
+    assert!(!log.contains("panicked"), "{log}");
+    // The hostile client's ship never took a non-finite input: every pose stayed finite.
+    if let Some(line) = log.lines().find(|l| l.contains("NaN")) {
+        panic!("NaN in the server log: {line}");
+    }
+}
