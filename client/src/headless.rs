@@ -1,7 +1,7 @@
 //! The headless client: connect, sync the clock, compute the sea on the CPU from the
 //! Welcome, interpolate snapshots, and measure how well all of it agrees with the server.
 
-use std::collections::{BTreeMap, VecDeque};
+use std::collections::BTreeMap;
 use std::net::SocketAddr;
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
@@ -12,6 +12,7 @@ use serde_json::json;
 use swell_server::{frame, tls};
 use swell_shared::net::clock::{ClockSample, ClockSync};
 use swell_shared::net::codec;
+use swell_shared::net::interp::{lerp, InterpBuffer};
 use swell_shared::net::protocol::{
     ClientHello, ClientMessage, ClockPing, Event, Input, ServerMessage, Snapshot, PROTOCOL_VERSION,
 };
@@ -102,7 +103,8 @@ pub async fn run(opts: HeadlessOptions) -> anyhow::Result<serde_json::Value> {
     let true_offset_ms = opts.clock_skew_ms;
     let mut sync = ClockSync::new();
     let mut stats = Stats::default();
-    let mut history: VecDeque<Snapshot> = VecDeque::new();
+    let tick_us = (1e6 / welcome.server_tick_hz).round() as i64;
+    let mut history = History { buffer: InterpBuffer::new(tick_us), last_two: Vec::new() };
     let mut log = match &opts.snapshot_log {
         Some(p) => Some(std::fs::File::create(p)?),
         None => None,
@@ -153,7 +155,9 @@ pub async fn run(opts: HeadlessOptions) -> anyhow::Result<serde_json::Value> {
                         "clock_uncertainty_ms": sync.uncertainty_us().map(|u| u / 1e3),
                         "locked": sync.locked(),
                         "snapshots_received": stats.received,
-                        "own_ship": own_pose(&history, welcome.your_ship, sync.server_time(local), opts.interp_delay_ms),
+                        "own_ship": sync.server_time(local)
+                            .and_then(|now| history.buffer.sample(welcome.your_ship, now - (opts.interp_delay_ms * 1e3) as i64))
+                            .map(|s| s.position),
                     }));
                 }
             }
@@ -163,7 +167,15 @@ pub async fn run(opts: HeadlessOptions) -> anyhow::Result<serde_json::Value> {
                 None => break,
             },
             dg = conn.read_datagram() => {
-                let Ok(bytes) = dg else { break };
+                let Ok(bytes) = dg else {
+                    // Closed: a shutdown event may still sit in the channel.
+                    while let Ok(msg) = events.try_recv() {
+                        if let ServerMessage::Event(Event::ServerShutdown { reason }) = msg {
+                            shutdown = Some(reason);
+                        }
+                    }
+                    break;
+                };
                 let t3 = clock.now_us();
                 match decode_checked::<ServerMessage>(&bytes) {
                     Ok(ServerMessage::Pong(p)) => {
@@ -207,16 +219,24 @@ pub async fn run(opts: HeadlessOptions) -> anyhow::Result<serde_json::Value> {
     }))
 }
 
+/// Received snapshots: the interpolation buffer that rendering reads, and the two newest
+/// for the lost-snapshot measurement.
+#[derive(Debug)]
+struct History {
+    buffer: InterpBuffer,
+    last_two: Vec<Snapshot>,
+}
+
 /// Checks a snapshot against the client's own sea, logs its digest, and measures what
-/// interpolation would have shown had it been lost.
+/// interpolation would have shown had the previous one been lost.
 fn on_snapshot(
     mut s: Snapshot,
     sea: &mut SeaState,
-    history: &mut VecDeque<Snapshot>,
+    history: &mut History,
     stats: &mut Stats,
     log: Option<&mut std::fs::File>,
 ) -> anyhow::Result<()> {
-    if stats.ticks.insert(s.tick, ()).is_some() || history.back().is_some_and(|b| b.tick >= s.tick) {
+    if stats.ticks.insert(s.tick, ()).is_some() || history.last_two.last().is_some_and(|b| b.tick >= s.tick) {
         return Ok(()); // duplicate or out of order: the newer state is already applied
     }
     stats.received += 1;
@@ -232,25 +252,26 @@ fn on_snapshot(
         stats.sea_disagreement_m = stats.sea_disagreement_m.max((own - ship.sea_height_m).abs());
         stats.sea_checks += 1;
     }
-    history.push_back(s);
-    if history.len() > 64 {
-        history.pop_front();
-    }
-    // The middle of the last three: interpolate it from its neighbours alone.
-    if history.len() >= 3 {
-        let n = history.len();
-        let (a, m, b) = (&history[n - 3], &history[n - 2], &history[n - 1]);
+    // The previous snapshot, interpolated from its neighbours alone.
+    if let [a, m] = &history.last_two[..] {
+        let u = (m.server_time_us - a.server_time_us) as f64 / (s.server_time_us - a.server_time_us) as f64;
         for ship in &m.ships {
-            if let Some(p) = interpolate(a, b, ship.id, m.server_time_us) {
-                let e = ((p[0] - ship.position[0]).powi(2)
-                    + (p[1] - ship.position[1]).powi(2)
-                    + (p[2] - ship.position[2]).powi(2))
-                .sqrt();
-                stats.interp_err_m = stats.interp_err_m.max(e);
-                stats.interp_checks += 1;
-            }
+            let (Some(sa), Some(sb)) =
+                (a.ships.iter().find(|x| x.id == ship.id), s.ships.iter().find(|x| x.id == ship.id))
+            else {
+                continue;
+            };
+            let p = lerp(sa, sb, u).position;
+            let e = (0..3).map(|i| (p[i] - ship.position[i]).powi(2)).sum::<f64>().sqrt();
+            stats.interp_err_m = stats.interp_err_m.max(e);
+            stats.interp_checks += 1;
         }
     }
+    history.last_two.push(s.clone());
+    if history.last_two.len() > 2 {
+        history.last_two.remove(0);
+    }
+    history.buffer.push(s);
     Ok(())
 }
 
@@ -267,27 +288,4 @@ fn hostile_datagram(seq: u32, i: u32) -> anyhow::Result<Vec<u8>> {
         }
         _ => (0..(h % 200) as usize).map(|k| swell_shared::hash::mix64(h ^ k as u64) as u8).collect(),
     })
-}
-
-/// Linear interpolation of a ship's position between two snapshots at `t_us`.
-fn interpolate(a: &Snapshot, b: &Snapshot, id: u32, t_us: i64) -> Option<[f64; 3]> {
-    let pa = a.ships.iter().find(|s| s.id == id)?.position;
-    let pb = b.ships.iter().find(|s| s.id == id)?.position;
-    let span = (b.server_time_us - a.server_time_us) as f64;
-    if span <= 0.0 {
-        return None;
-    }
-    let u = ((t_us - a.server_time_us) as f64 / span).clamp(0.0, 1.0);
-    Some([pa[0] + u * (pb[0] - pa[0]), pa[1] + u * (pb[1] - pa[1]), pa[2] + u * (pb[2] - pa[2])])
-}
-
-/// The own ship's interpolated position at render time (estimated server time minus the
-/// interpolation delay).
-fn own_pose(history: &VecDeque<Snapshot>, id: u32, server_now: Option<i64>, delay_ms: f64) -> Option<[f64; 3]> {
-    let render = server_now? - (delay_ms * 1e3) as i64;
-    let i = history.iter().position(|s| s.server_time_us > render)?;
-    if i == 0 {
-        return None;
-    }
-    interpolate(&history[i - 1], &history[i], id, render)
 }

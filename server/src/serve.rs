@@ -9,6 +9,7 @@
 use std::collections::HashMap;
 use std::net::SocketAddr;
 use std::path::PathBuf;
+use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
@@ -97,10 +98,12 @@ pub async fn serve(opts: ServerOptions) -> anyhow::Result<()> {
     let world_toml = scene::world_to_toml(&opts.scene.world)?;
     let (stop_tx, stop_rx) = watch::channel(false);
 
+    // Connection tasks still running (each ends once its client has heard of a shutdown).
+    let live = Arc::new(AtomicUsize::new(0));
     let acceptor = {
-        let (endpoint, state, stop) = (endpoint.clone(), state.clone(), stop_rx.clone());
+        let (endpoint, state, stop, live) = (endpoint.clone(), state.clone(), stop_rx.clone(), live.clone());
         let welcome = WelcomeTemplate { world_toml, seed: opts.scene.world.seed, tick_hz: opts.tick_hz };
-        tokio::spawn(accept_loop(endpoint, state, clock, welcome, stop))
+        tokio::spawn(accept_loop(endpoint, state, clock, welcome, stop, live))
     };
     let reason = tick_loop(&opts, &state, clock, stop_rx.clone()).await;
     info!(reason, "shutting down");
@@ -113,11 +116,10 @@ pub async fn serve(opts: ServerOptions) -> anyhow::Result<()> {
     // Each connection finishes its event stream (the shutdown event included) and ends;
     // then the endpoint closes and waits for the peers to acknowledge.
     let _ = stop_tx.send(true);
-    let deadline = tokio::time::Instant::now() + Duration::from_secs(2);
-    while !state.lock().expect("state lock").clients.is_empty() && tokio::time::Instant::now() < deadline {
+    let deadline = tokio::time::Instant::now() + Duration::from_secs(3);
+    while live.load(Ordering::Acquire) > 0 && tokio::time::Instant::now() < deadline {
         tokio::time::sleep(Duration::from_millis(20)).await;
     }
-    tokio::time::sleep(Duration::from_millis(100)).await;
     endpoint.close(0u32.into(), b"server shutting down");
     let _ = tokio::time::timeout(Duration::from_secs(2), endpoint.wait_idle()).await;
     acceptor.abort();
@@ -139,12 +141,14 @@ async fn accept_loop(
     clock: ServerClock,
     welcome: WelcomeTemplate,
     stop: watch::Receiver<bool>,
+    live: Arc<AtomicUsize>,
 ) {
     let mut next_id = 0usize;
     while let Some(incoming) = endpoint.accept().await {
         let id = next_id;
         next_id += 1;
-        let (state, welcome, stop) = (state.clone(), welcome.clone(), stop.clone());
+        let (state, welcome, stop, live) = (state.clone(), welcome.clone(), stop.clone(), live.clone());
+        live.fetch_add(1, Ordering::AcqRel);
         tokio::spawn(async move {
             let remote = incoming.remote_address();
             match connection(incoming, id, state.clone(), clock, welcome, stop).await {
@@ -152,6 +156,7 @@ async fn accept_loop(
                 Err(e) => info!(%remote, conn = id, error = %format!("{e:#}"), "connection closed"),
             }
             disconnect(&state, id);
+            live.fetch_sub(1, Ordering::AcqRel);
         });
     }
 }
@@ -265,6 +270,11 @@ async fn connection(
     // (a shutdown event, say), finishes the stream and ends.
     disconnect(&state, id);
     let _ = tokio::time::timeout(Duration::from_secs(1), writer).await;
+    if *stop.borrow() {
+        // Shutting down: the client closes once it has read the shutdown event; closing
+        // first could discard the event in flight.
+        let _ = tokio::time::timeout(Duration::from_secs(1), conn.closed()).await;
+    }
     Ok(())
 }
 
