@@ -26,6 +26,7 @@ pub mod bands;
 pub mod buoyancy;
 pub mod cascade;
 pub mod dispersion;
+pub mod ewave;
 pub mod hash;
 pub mod height;
 pub mod net;

@@ -3,8 +3,12 @@
 //! - `swell-report buoyancy [--scene SCENE] [--placements N] [--json]`: plane-fit pose error
 //!   against a 1024-sample fit on the direct-sum sea, microseconds per ship, for 4 to 64
 //!   samples; and the angular jerk the spring removes at 10 Hz.
+//! - `swell-report ewave --scenario kelvin|explosion --out DIR [--n N]`: runs an eWave scenario
+//!   on the CPU reference, writes `DIR/height.npy` (float32) and `DIR/meta.json`, and prints
+//!   its measured figures as JSON.
 
 mod buoyancy_study;
+mod ewave_report;
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -42,6 +46,18 @@ enum Command {
         /// One JSON object instead of tables.
         #[arg(long)]
         json: bool,
+    },
+    /// eWave on the CPU reference: a Kelvin wake or an explosion ring, exported.
+    Ewave {
+        /// `kelvin` or `explosion`.
+        #[arg(long)]
+        scenario: String,
+        /// Output folder.
+        #[arg(long)]
+        out: PathBuf,
+        /// Grid size (power of two; Kelvin needs 512 or more).
+        #[arg(long, default_value_t = 512)]
+        n: usize,
     },
 }
 
@@ -86,6 +102,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 buoyancy_study::print_tables(&pose, &jerks);
             }
         }
+        Command::Ewave { scenario, out, n } => println!("{}", ewave_report::run(&scenario, n, &out)?),
     }
     Ok(())
 }

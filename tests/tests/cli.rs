@@ -158,3 +158,29 @@ fn client_and_server_processes_compute_the_same_sea() {
     let got = v["height_m"].as_f64().unwrap();
     assert!((got - want).abs() < 5e-3, "client {got} m, oracle {want} m");
 }
+
+#[test]
+fn ewave_report_exports_a_field_and_its_figures() {
+    let dir = util::temp_dir("ewave");
+    let out =
+        util::run("swell-report", &["ewave", "--scenario", "explosion", "--n", "256", "--out", dir.to_str().unwrap()]);
+    assert!(out.status.success(), "{}", util::stderr(&out));
+    let v: Value = serde_json::from_str(util::stdout(&out).trim()).unwrap();
+    let ring =
+        v["metrics"].as_array().unwrap().iter().find(|m| m["name"] == "ring_radius").expect("ring_radius").clone();
+    let (got, want) = (ring["value"].as_f64().unwrap(), ring["expected"].as_f64().unwrap());
+    assert!((got / want - 1.0).abs() < 0.03, "ring radius {got} m against the group-velocity prediction {want} m");
+    // A valid .npy v1.0: magic, header with dtype and shape, then 256 x 256 float32.
+    let npy = std::fs::read(dir.join("height.npy")).unwrap();
+    assert_eq!(&npy[..6], b"\x93NUMPY");
+    let header_len = u16::from_le_bytes([npy[8], npy[9]]) as usize;
+    let header = std::str::from_utf8(&npy[10..10 + header_len]).unwrap();
+    assert!(header.contains("'descr': '<f4'") && header.contains("(256, 256)"), "{header}");
+    assert_eq!(npy.len(), 10 + header_len + 256 * 256 * 4);
+    let meta: Value = serde_json::from_slice(&std::fs::read(dir.join("meta.json")).unwrap()).unwrap();
+    assert_eq!(meta["n"], 256);
+    assert!(meta["dx_m"].as_f64().unwrap() > 0.0);
+    let bad = util::run("swell-report", &["ewave", "--scenario", "tsunami", "--out", dir.to_str().unwrap()]);
+    assert_eq!(bad.status.code(), Some(2));
+    assert!(util::stderr(&bad).contains("tsunami"));
+}

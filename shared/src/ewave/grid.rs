@@ -1,0 +1,36 @@
+//! Whole-cell grid following: periodic roll with the exposed strip zeroed.
+
+use super::EwaveSolver;
+
+impl EwaveSolver {
+    /// Moves the grid so that cell (0, 0) is world cell `(cell_x, cell_y)`:
+    /// whole-cell shift of all fields, newly exposed cells zeroed.
+    pub fn recentre(&mut self, cell_x: i64, cell_y: i64) {
+        let sx = cell_x as i128 - self.origin[0] as i128;
+        let sy = cell_y as i128 - self.origin[1] as i128;
+        let n = self.config.n;
+        for f in [&mut self.h, &mut self.phi, &mut self.disp_x, &mut self.disp_y, &mut self.foam] {
+            shift_field(f, n, sx, sy);
+        }
+        self.origin = [cell_x, cell_y];
+    }
+}
+
+/// Shifts a row-major `n x n` field so that new cell `(i, j)` holds old cell
+/// `(i + sx, j + sy)`; cells whose source lies outside the old grid are set
+/// to zero (never resampled, never wrapped).
+pub(crate) fn shift_field(field: &mut [f64], n: usize, sx: i128, sy: i128) {
+    if sx == 0 && sy == 0 {
+        return;
+    }
+    let src = field.to_vec();
+    let ni = n as i128;
+    for j in 0..n {
+        let oj = j as i128 + sy;
+        for i in 0..n {
+            let oi = i as i128 + sx;
+            field[j * n + i] =
+                if (0..ni).contains(&oi) && (0..ni).contains(&oj) { src[oj as usize * n + oi as usize] } else { 0.0 };
+        }
+    }
+}
