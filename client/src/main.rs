@@ -11,6 +11,7 @@
 //! water height under a world point and the surface there (displacement, slopes, Jacobian)
 //! computed from the scene's parameters alone, as every client and server does.
 
+mod gpu;
 mod headless;
 
 use std::net::SocketAddr;
@@ -66,6 +67,15 @@ struct Cli {
 
 #[derive(Subcommand, Debug)]
 enum Command {
+    /// GPU against CPU: every band's displacement at t = 0, 1e4 and 1e9 s.
+    GpuCheck {
+        /// Scene file.
+        #[arg(long)]
+        scene: PathBuf,
+        /// One JSON object instead of text.
+        #[arg(long)]
+        json: bool,
+    },
     /// The sea at one world point and time, from the scene's parameters alone.
     Probe {
         /// Scene file.
@@ -102,6 +112,7 @@ fn main() -> ExitCode {
 fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
         Some(Command::Probe { scene, x, y, time, bicubic, json }) => probe(scene, x, y, time, bicubic, json),
+        Some(Command::GpuCheck { scene, json }) => gpu_check(scene, json),
         None if cli.headless => {
             let connect = cli.connect.context("--headless needs --connect ADDR:PORT")?;
             let cert = cli.cert.context("--headless needs --cert FILE (the server prints its path)")?;
@@ -134,6 +145,46 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             "the window client is not built yet (issue #5): use --headless --connect ADDR --cert FILE, or probe"
         ),
     }
+}
+
+fn gpu_check(scene: PathBuf, json: bool) -> anyhow::Result<()> {
+    let world = scene::load(&scene)?.world;
+    let gpu = gpu::GpuSea::new(gpu::Gpu::new()?, &world)?;
+    let mut rows = Vec::new();
+    let mut worst = 0.0f64;
+    for t_s in [0.0, 1e4, 1e9] {
+        let t = WorldTime::from_secs_f64(t_s).context("finite time")?;
+        let cpu = SeaState::at(world.clone(), t)?;
+        let gpu_fields = gpu.evaluate(t)?;
+        for (band, got) in cpu.bands().iter().zip(&gpu_fields) {
+            let nn = band.spec.n * band.spec.n;
+            let mut err = 0.0f64;
+            for i in 0..nn {
+                let want = band.displacement(i);
+                let have = [got[nn + i][0], got[nn + i][1], got[i][0]];
+                for k in 0..3 {
+                    err = err.max((want[k] as f64 - have[k] as f64).abs());
+                }
+            }
+            worst = worst.max(err);
+            rows.push(serde_json::json!({ "band": band.spec.index, "time_s": t_s, "max_abs_err_m": err }));
+        }
+    }
+    let v = serde_json::json!({ "adapter": gpu.adapter(), "results": rows, "max_abs_err_m": worst });
+    if json {
+        println!("{v}");
+    } else {
+        println!("adapter {}", gpu.adapter());
+        for r in v["results"].as_array().into_iter().flatten() {
+            println!(
+                "band {} t = {:e} s: max |GPU - CPU| displacement {:.3e} m",
+                r["band"],
+                r["time_s"].as_f64().unwrap_or(0.0),
+                r["max_abs_err_m"].as_f64().unwrap_or(f64::NAN)
+            );
+        }
+    }
+    Ok(())
 }
 
 fn probe(scene: PathBuf, x: f64, y: f64, time: f64, bicubic: bool, json: bool) -> anyhow::Result<()> {

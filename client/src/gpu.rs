@@ -1,0 +1,259 @@
+//! The sea on the GPU (wgpu compute): the same cascades as `shared::cascade`, from the same
+//! `h0`, evaluated by `shaders/sea_cascade.wgsl`, and checked against the CPU path.
+
+use std::f64::consts::TAU;
+
+use anyhow::Context;
+use bytemuck::{Pod, Zeroable};
+use swell_shared::bands::BandSpec;
+use swell_shared::cascade::h0_mode;
+use swell_shared::{dispersion, WorldParams, WorldTime};
+use wgpu::util::DeviceExt;
+
+/// The cascade shader's source (validated by naga in `cargo test`).
+pub const SEA_CASCADE_WGSL: &str = include_str!("../../shaders/sea_cascade.wgsl");
+
+/// A device to compute on.
+#[derive(Debug)]
+pub struct Gpu {
+    /// The adapter's name and backend, for reports.
+    pub adapter: String,
+    device: wgpu::Device,
+    queue: wgpu::Queue,
+}
+
+impl Gpu {
+    /// The first adapter wgpu finds (software Vulkan counts), or an error that says none was.
+    pub fn new() -> anyhow::Result<Gpu> {
+        let instance = wgpu::Instance::new(wgpu::InstanceDescriptor::new_without_display_handle_from_env());
+        let adapter = pollster::block_on(instance.request_adapter(&wgpu::RequestAdapterOptions::default()))
+            .context("no GPU adapter (install a Vulkan driver; mesa-vulkan-drivers gives lavapipe)")?;
+        let info = adapter.get_info();
+        let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor::default()))?;
+        Ok(Gpu { adapter: format!("{} ({:?})", info.name, info.backend), device, queue })
+    }
+}
+
+#[repr(C)]
+#[derive(Clone, Copy, Pod, Zeroable)]
+struct Params {
+    n: u32,
+    log2_n: u32,
+    time_s: u32,
+    time_frac: f32,
+    dk: f32,
+    lambda: f32,
+    pad: [f32; 2],
+}
+
+#[repr(C)]
+#[derive(Clone, Copy, Pod, Zeroable)]
+struct Mode {
+    h0: [f32; 2],
+    h0_neg_conj: [f32; 2],
+    freq_hi: u32,
+    freq_lo: u32,
+    freq_hz: f32,
+    pad: f32,
+}
+
+/// `frac(f)` in units of 2^-64 turns per second, as (high, low) words.
+fn fixed_frac(f: f64) -> (u32, u32) {
+    let frac = f - f.floor();
+    let hi = (frac * 4_294_967_296.0).floor();
+    let lo = ((frac * 4_294_967_296.0 - hi) * 4_294_967_296.0).floor();
+    (hi as u32, lo.min(4_294_967_295.0) as u32)
+}
+
+struct Band {
+    spec: BandSpec,
+    params: wgpu::Buffer,
+    fields: wgpu::Buffer,
+    readback: wgpu::Buffer,
+    bind: wgpu::BindGroup,
+}
+
+/// The GPU cascades of a world.
+pub struct GpuSea {
+    gpu: Gpu,
+    bands: Vec<Band>,
+    lambda: f32,
+    evolve: wgpu::ComputePipeline,
+    rows: wgpu::ComputePipeline,
+    cols: wgpu::ComputePipeline,
+}
+
+impl std::fmt::Debug for GpuSea {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("GpuSea").field("adapter", &self.gpu.adapter).field("bands", &self.bands.len()).finish()
+    }
+}
+
+impl GpuSea {
+    /// Uploads every band's `h0` and frequencies (the same `h0` the CPU draws).
+    pub fn new(gpu: Gpu, world: &WorldParams) -> anyhow::Result<GpuSea> {
+        let device = &gpu.device;
+        let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
+            label: Some("sea_cascade"),
+            source: wgpu::ShaderSource::Wgsl(SEA_CASCADE_WGSL.into()),
+        });
+        let storage = |binding, read_only| wgpu::BindGroupLayoutEntry {
+            binding,
+            visibility: wgpu::ShaderStages::COMPUTE,
+            ty: wgpu::BindingType::Buffer {
+                ty: wgpu::BufferBindingType::Storage { read_only },
+                has_dynamic_offset: false,
+                min_binding_size: None,
+            },
+            count: None,
+        };
+        let bind_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some("band"),
+            entries: &[
+                wgpu::BindGroupLayoutEntry {
+                    binding: 0,
+                    visibility: wgpu::ShaderStages::COMPUTE,
+                    ty: wgpu::BindingType::Buffer {
+                        ty: wgpu::BufferBindingType::Uniform,
+                        has_dynamic_offset: false,
+                        min_binding_size: None,
+                    },
+                    count: None,
+                },
+                storage(1, true),
+                storage(2, false),
+            ],
+        });
+        let layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+            label: Some("cascade"),
+            bind_group_layouts: &[Some(&bind_layout)],
+            immediate_size: 0,
+        });
+        let pipeline = |entry: &str| {
+            device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+                label: Some(entry),
+                layout: Some(&layout),
+                module: &module,
+                entry_point: Some(entry),
+                compilation_options: Default::default(),
+                cache: None,
+            })
+        };
+        let (evolve, rows, cols) = (pipeline("evolve"), pipeline("fft_rows"), pipeline("fft_cols"));
+        let mut bands = Vec::new();
+        for spec in world.layout()? {
+            anyhow::ensure!(spec.n <= 512, "band {} has N = {}: the GPU path takes N <= 512", spec.index, spec.n);
+            let n = spec.n;
+            let mut modes = vec![Mode::zeroed(); n * n];
+            for iy in 0..n {
+                for ix in 0..n {
+                    let (m, k) = (spec.freq_index(ix), spec.freq_index(iy));
+                    let h0 = h0_mode(world, &spec, m, k);
+                    let h0n = h0_mode(world, &spec, -m, -k).conj();
+                    let kv = spec.dk() * ((m * m + k * k) as f64).sqrt();
+                    let f = dispersion::omega(kv, world.depth()) / TAU;
+                    let (hi, lo) = fixed_frac(f);
+                    modes[iy * n + ix] = Mode {
+                        h0: [h0.re as f32, h0.im as f32],
+                        h0_neg_conj: [h0n.re as f32, h0n.im as f32],
+                        freq_hi: hi,
+                        freq_lo: lo,
+                        freq_hz: f as f32,
+                        pad: 0.0,
+                    };
+                }
+            }
+            let modes = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                label: Some("modes"),
+                contents: bytemuck::cast_slice(&modes),
+                usage: wgpu::BufferUsages::STORAGE,
+            });
+            let size = (4 * n * n * 8) as u64;
+            let fields = device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some("fields"),
+                size,
+                usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC,
+                mapped_at_creation: false,
+            });
+            let readback = device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some("readback"),
+                size,
+                usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+                mapped_at_creation: false,
+            });
+            let params = device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some("params"),
+                size: std::mem::size_of::<Params>() as u64,
+                usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+                mapped_at_creation: false,
+            });
+            let bind = device.create_bind_group(&wgpu::BindGroupDescriptor {
+                label: Some("band"),
+                layout: &bind_layout,
+                entries: &[
+                    wgpu::BindGroupEntry { binding: 0, resource: params.as_entire_binding() },
+                    wgpu::BindGroupEntry { binding: 1, resource: modes.as_entire_binding() },
+                    wgpu::BindGroupEntry { binding: 2, resource: fields.as_entire_binding() },
+                ],
+            });
+            bands.push(Band { spec, params, fields, readback, bind });
+        }
+        Ok(GpuSea { gpu, bands, lambda: world.choppiness as f32, evolve, rows, cols })
+    }
+
+    /// The adapter's description.
+    pub fn adapter(&self) -> &str {
+        &self.gpu.adapter
+    }
+
+    /// Evaluates every band at `t` and reads the four packed fields back
+    /// (`[re, im]` per sample, four `N x N` fields one after another, per band).
+    ///
+    /// Times before the epoch or past 2^32 s are refused: the GPU's seconds are a `u32`.
+    pub fn evaluate(&self, t: WorldTime) -> anyhow::Result<Vec<Vec<[f32; 2]>>> {
+        let (s, u) = t.split();
+        anyhow::ensure!((0..1 << 32).contains(&s), "world time {s} s is outside the GPU's range [0, 2^32) s");
+        let (device, queue) = (&self.gpu.device, &self.gpu.queue);
+        let mut encoder = device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("sea") });
+        for b in &self.bands {
+            let n = b.spec.n as u32;
+            let p = Params {
+                n,
+                log2_n: n.trailing_zeros(),
+                time_s: s as u32,
+                time_frac: u as f32,
+                dk: b.spec.dk() as f32,
+                lambda: self.lambda,
+                pad: [0.0; 2],
+            };
+            queue.write_buffer(&b.params, 0, bytemuck::bytes_of(&p));
+            let mut pass = encoder
+                .begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("cascade"), timestamp_writes: None });
+            pass.set_bind_group(0, &b.bind, &[]);
+            pass.set_pipeline(&self.evolve);
+            pass.dispatch_workgroups(n.div_ceil(8), n.div_ceil(8), 1);
+            pass.set_pipeline(&self.rows);
+            pass.dispatch_workgroups(n, 4, 1);
+            pass.set_pipeline(&self.cols);
+            pass.dispatch_workgroups(n, 4, 1);
+            drop(pass);
+            encoder.copy_buffer_to_buffer(&b.fields, 0, &b.readback, 0, b.fields.size());
+        }
+        queue.submit([encoder.finish()]);
+        let mut out = Vec::new();
+        for b in &self.bands {
+            let slice = b.readback.slice(..);
+            let (tx, rx) = std::sync::mpsc::channel();
+            slice.map_async(wgpu::MapMode::Read, move |r| {
+                let _ = tx.send(r);
+            });
+            device.poll(wgpu::PollType::wait_indefinitely())?;
+            rx.recv().context("map callback dropped")??;
+            let view = slice.get_mapped_range()?;
+            out.push(bytemuck::cast_slice::<u8, [f32; 2]>(&view).to_vec());
+            drop(view);
+            b.readback.unmap();
+        }
+        Ok(out)
+    }
+}
