@@ -18,15 +18,23 @@ pub const SEA_CASCADE_WGSL: &str = include_str!("../../shaders/sea_cascade.wgsl"
 pub struct Gpu {
     /// The adapter's name and backend, for reports.
     pub adapter: String,
-    device: wgpu::Device,
-    queue: wgpu::Queue,
+    /// The device.
+    pub device: wgpu::Device,
+    /// Its queue.
+    pub queue: wgpu::Queue,
 }
 
 impl Gpu {
     /// The first adapter wgpu finds (software Vulkan counts), or an error that says none was.
     pub fn new() -> anyhow::Result<Gpu> {
         let instance = wgpu::Instance::new(wgpu::InstanceDescriptor::new_without_display_handle_from_env());
-        let adapter = pollster::block_on(instance.request_adapter(&wgpu::RequestAdapterOptions::default()))
+        Gpu::with_surface(&instance, None)
+    }
+
+    /// An adapter of `instance` that can present to `surface` (when given).
+    pub fn with_surface(instance: &wgpu::Instance, surface: Option<&wgpu::Surface<'_>>) -> anyhow::Result<Gpu> {
+        let options = wgpu::RequestAdapterOptions { compatible_surface: surface, ..Default::default() };
+        let adapter = pollster::block_on(instance.request_adapter(&options))
             .context("no GPU adapter (install a Vulkan driver; mesa-vulkan-drivers gives lavapipe)")?;
         let info = adapter.get_info();
         let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor::default()))?;
@@ -65,18 +73,25 @@ fn fixed_frac(f: f64) -> (u32, u32) {
     (hi as u32, lo.min(4_294_967_295.0) as u32)
 }
 
-struct Band {
-    spec: BandSpec,
+/// One band's GPU resources.
+pub struct Band {
+    /// The band.
+    pub spec: BandSpec,
+    /// Expected slope moments `(E[sx^2], E[sy^2], E[sx sy])` of the band's spectrum.
+    pub slope_var: [f32; 3],
     params: wgpu::Buffer,
-    fields: wgpu::Buffer,
+    /// The four packed fields (storage).
+    pub fields: wgpu::Buffer,
     readback: wgpu::Buffer,
     bind: wgpu::BindGroup,
 }
 
 /// The GPU cascades of a world.
 pub struct GpuSea {
-    gpu: Gpu,
-    bands: Vec<Band>,
+    /// The device the sea lives on.
+    pub gpu: Gpu,
+    /// The bands.
+    pub bands: Vec<Band>,
     lambda: f32,
     evolve: wgpu::ComputePipeline,
     rows: wgpu::ComputePipeline,
@@ -145,9 +160,18 @@ impl GpuSea {
             anyhow::ensure!(spec.n <= 512, "band {} has N = {}: the GPU path takes N <= 512", spec.index, spec.n);
             let n = spec.n;
             let mut modes = vec![Mode::zeroed(); n * n];
+            let mut slope_var = [0.0f64; 3];
+            let dk = spec.dk();
             for iy in 0..n {
                 for ix in 0..n {
                     let (m, k) = (spec.freq_index(ix), spec.freq_index(iy));
+                    if spec.contains(m, k) {
+                        let (kx, ky) = (m as f64 * dk, k as f64 * dk);
+                        let e = world.s_k(kx, ky) * dk * dk;
+                        slope_var[0] += kx * kx * e;
+                        slope_var[1] += ky * ky * e;
+                        slope_var[2] += kx * ky * e;
+                    }
                     let h0 = h0_mode(world, &spec, m, k);
                     let h0n = h0_mode(world, &spec, -m, -k).conj();
                     let kv = spec.dk() * ((m * m + k * k) as f64).sqrt();
@@ -196,7 +220,8 @@ impl GpuSea {
                     wgpu::BindGroupEntry { binding: 2, resource: fields.as_entire_binding() },
                 ],
             });
-            bands.push(Band { spec, params, fields, readback, bind });
+            let slope_var = slope_var.map(|v| v as f32);
+            bands.push(Band { spec, slope_var, params, fields, readback, bind });
         }
         Ok(GpuSea { gpu, bands, lambda: world.choppiness as f32, evolve, rows, cols })
     }
@@ -211,32 +236,10 @@ impl GpuSea {
     ///
     /// Times before the epoch or past 2^32 s are refused: the GPU's seconds are a `u32`.
     pub fn evaluate(&self, t: WorldTime) -> anyhow::Result<Vec<Vec<[f32; 2]>>> {
-        let (s, u) = t.split();
-        anyhow::ensure!((0..1 << 32).contains(&s), "world time {s} s is outside the GPU's range [0, 2^32) s");
         let (device, queue) = (&self.gpu.device, &self.gpu.queue);
         let mut encoder = device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("sea") });
+        self.encode(t, &mut encoder)?;
         for b in &self.bands {
-            let n = b.spec.n as u32;
-            let p = Params {
-                n,
-                log2_n: n.trailing_zeros(),
-                time_s: s as u32,
-                time_frac: u as f32,
-                dk: b.spec.dk() as f32,
-                lambda: self.lambda,
-                pad: [0.0; 2],
-            };
-            queue.write_buffer(&b.params, 0, bytemuck::bytes_of(&p));
-            let mut pass = encoder
-                .begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("cascade"), timestamp_writes: None });
-            pass.set_bind_group(0, &b.bind, &[]);
-            pass.set_pipeline(&self.evolve);
-            pass.dispatch_workgroups(n.div_ceil(8), n.div_ceil(8), 1);
-            pass.set_pipeline(&self.rows);
-            pass.dispatch_workgroups(n, 4, 1);
-            pass.set_pipeline(&self.cols);
-            pass.dispatch_workgroups(n, 4, 1);
-            drop(pass);
             encoder.copy_buffer_to_buffer(&b.fields, 0, &b.readback, 0, b.fields.size());
         }
         queue.submit([encoder.finish()]);
@@ -255,5 +258,37 @@ impl GpuSea {
             b.readback.unmap();
         }
         Ok(out)
+    }
+
+    /// Records the evaluation of every band at `t` into `encoder` (the fields stay on the
+    /// GPU for the renderer).
+    ///
+    /// Times before the epoch or past 2^32 s are refused: the GPU's seconds are a `u32`.
+    pub fn encode(&self, t: WorldTime, encoder: &mut wgpu::CommandEncoder) -> anyhow::Result<()> {
+        let (s, u) = t.split();
+        anyhow::ensure!((0..1 << 32).contains(&s), "world time {s} s is outside the GPU's range [0, 2^32) s");
+        for b in &self.bands {
+            let n = b.spec.n as u32;
+            let p = Params {
+                n,
+                log2_n: n.trailing_zeros(),
+                time_s: s as u32,
+                time_frac: u as f32,
+                dk: b.spec.dk() as f32,
+                lambda: self.lambda,
+                pad: [0.0; 2],
+            };
+            self.gpu.queue.write_buffer(&b.params, 0, bytemuck::bytes_of(&p));
+            let mut pass = encoder
+                .begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("cascade"), timestamp_writes: None });
+            pass.set_bind_group(0, &b.bind, &[]);
+            pass.set_pipeline(&self.evolve);
+            pass.dispatch_workgroups(n.div_ceil(8), n.div_ceil(8), 1);
+            pass.set_pipeline(&self.rows);
+            pass.dispatch_workgroups(n, 4, 1);
+            pass.set_pipeline(&self.cols);
+            pass.dispatch_workgroups(n, 4, 1);
+        }
+        Ok(())
     }
 }

@@ -13,6 +13,8 @@
 
 mod gpu;
 mod headless;
+mod render;
+mod window;
 
 use std::net::SocketAddr;
 use std::path::PathBuf;
@@ -27,9 +29,36 @@ use swell_shared::{scene, Filter, HeightMethod, SeaState, WorldTime};
 struct Cli {
     #[command(subcommand)]
     command: Option<Command>,
-    /// Run without a window (the only mode until the renderer lands).
+    /// Run without a window: join a server and measure (see the module docs).
     #[arg(long)]
     headless: bool,
+    /// Render one frame of a scene without a window, to `--out FILE.png`.
+    #[arg(long)]
+    offscreen: bool,
+    /// Scene to render offscreen.
+    #[arg(long)]
+    scene: Option<PathBuf>,
+    /// World time of the offscreen frame, s.
+    #[arg(long, default_value_t = 0.0)]
+    time: f64,
+    /// Image width, pixels.
+    #[arg(long, default_value_t = 960)]
+    width: u32,
+    /// Image height, pixels.
+    #[arg(long, default_value_t = 540)]
+    height: u32,
+    /// Output PNG.
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// With --offscreen: render this many more frames and report the frame time.
+    #[arg(long)]
+    bench_frames: Option<u32>,
+    /// Close the window after this many frames.
+    #[arg(long)]
+    frames: Option<u64>,
+    /// Sun elevation above the horizon, degrees.
+    #[arg(long, default_value_t = 25.0, allow_hyphen_values = true)]
+    sun_elevation_deg: f64,
     /// Server to join.
     #[arg(long)]
     connect: Option<SocketAddr>,
@@ -141,10 +170,80 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             }
             Ok(())
         }
-        None => anyhow::bail!(
-            "the window client is not built yet (issue #5): use --headless --connect ADDR --cert FILE, or probe"
-        ),
+        None if cli.offscreen => {
+            let scene = cli.scene.context("--offscreen needs --scene SCENE")?;
+            let out = cli.out.context("--offscreen needs --out FILE.png")?;
+            anyhow::ensure!(
+                (1..=8192).contains(&cli.width) && (1..=8192).contains(&cli.height),
+                "--width and --height must be 1 to 8192"
+            );
+            anyhow::ensure!(
+                cli.sun_elevation_deg.is_finite() && cli.sun_elevation_deg.abs() <= 90.0,
+                "--sun-elevation-deg must be within [-90, 90]"
+            );
+            let world = scene::load(&scene)?.world;
+            let t = WorldTime::from_secs_f64(cli.time).context("--time must be finite")?;
+            let view = render::View { sun_elevation: cli.sun_elevation_deg.to_radians(), ..Default::default() };
+            let size = (cli.width, cli.height);
+            let (rgba, adapter, frame_ms) =
+                render::render_offscreen(gpu::Gpu::new()?, &world, t, &view, size, cli.bench_frames.unwrap_or(0))?;
+            render::write_png(&out, &rgba, size)?;
+            eprintln!("swell-client: {} ({}x{}) on {adapter}", out.display(), cli.width, cli.height);
+            if let Some(n) = cli.bench_frames {
+                let v = serde_json::json!({ "adapter": adapter, "width": size.0, "height": size.1, "frames": n, "frame_ms": frame_ms, "gpu_pass_ms": null });
+                if cli.json {
+                    println!("{v}");
+                } else {
+                    println!(
+                        "{n} frames at {}x{}: {:.2} ms a frame on {adapter}",
+                        size.0,
+                        size.1,
+                        frame_ms.unwrap_or(f64::NAN)
+                    );
+                }
+            }
+            Ok(())
+        }
+        None if cli.connect.is_some() => {
+            anyhow::bail!(
+                "joining a dedicated server in a window is not built yet: use --headless --connect ADDR --cert FILE"
+            )
+        }
+        None => local(cli.frames, cli.json),
     }
+}
+
+/// The main job: an embedded server on the default scene, and the window drawing its sea at
+/// the server's own world time.
+fn local(frames: Option<u64>, json: bool) -> anyhow::Result<()> {
+    const DEFAULT_SCENE: &str = include_str!("../../scenes/open_ocean.toml");
+    let scene = scene::parse(DEFAULT_SCENE, "built-in open_ocean.toml")?;
+    let clock = swell_server::clock::ServerClock::new(WorldTime::ZERO);
+    let opts = swell_server::serve::ServerOptions {
+        scene: scene.clone(),
+        bind: "127.0.0.1:0".parse().expect("address"),
+        tick_hz: 10.0,
+        start_time: WorldTime::ZERO,
+        duration: None,
+        json: false,
+        port_file: None,
+        cert_out: None,
+        clock: Some(clock),
+    };
+    std::thread::spawn(move || {
+        let rt =
+            tokio::runtime::Builder::new_multi_thread().worker_threads(1).enable_all().build().expect("tokio runtime");
+        if let Err(e) = rt.block_on(swell_server::serve::serve(opts)) {
+            eprintln!("swell-client: embedded server: {e:#}");
+        }
+    });
+    let (drawn, frame_ms) = window::run(scene.world, Box::new(move || clock.now()), frames)?;
+    if json {
+        println!("{}", serde_json::json!({ "frames": drawn, "frame_ms": frame_ms }));
+    } else {
+        eprintln!("swell-client: {drawn} frames, {frame_ms:.2} ms a frame");
+    }
+    Ok(())
 }
 
 fn gpu_check(scene: PathBuf, json: bool) -> anyhow::Result<()> {

@@ -121,6 +121,7 @@ fn run(args: RunArgs) -> anyhow::Result<()> {
         json: args.json,
         port_file: args.port_file,
         cert_out: args.cert_out,
+        clock: None,
     };
     let runtime = tokio::runtime::Builder::new_multi_thread().worker_threads(2).enable_all().build()?;
     runtime.block_on(serve(opts))

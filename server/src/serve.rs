@@ -48,6 +48,9 @@ pub struct ServerOptions {
     pub port_file: Option<PathBuf>,
     /// Write the certificate (DER) here (default: a file in the temporary folder).
     pub cert_out: Option<PathBuf>,
+    /// The world clock to serve (default: a new one reading `start_time` now). A client that
+    /// embeds the server passes its own, so both read the same world time.
+    pub clock: Option<ServerClock>,
 }
 
 /// A connected client, as the tick loop sees it.
@@ -92,7 +95,7 @@ pub async fn serve(opts: ServerOptions) -> anyhow::Result<()> {
     std::fs::write(&cert_path, cert.as_ref()).with_context(|| format!("writing {}", cert_path.display()))?;
     info!(%addr, cert = %cert_path.display(), sha256 = %tls::fingerprint(cert.as_ref()), "listening; clients trust the certificate with --cert");
 
-    let clock = ServerClock::new(opts.start_time);
+    let clock = opts.clock.unwrap_or_else(|| ServerClock::new(opts.start_time));
     let sim = Simulation::new(&opts.scene, opts.start_time)?;
     let state: State = Arc::new(Mutex::new(Shared { sim, clients: HashMap::new(), tokens: HashMap::new() }));
     let world_toml = scene::world_to_toml(&opts.scene.world)?;

@@ -1,0 +1,397 @@
+//! The sea renderer: the GPU cascades drawn with the talk's lighting, into any texture view
+//! (a window's surface or an offscreen image), in the manner of wgpu's examples
+//! (`new`, `resize`, `update`, `render`).
+
+use bytemuck::{Pod, Zeroable};
+use glam::{Mat4, Vec3};
+use swell_shared::{WorldParams, WorldTime};
+
+use crate::gpu::{Gpu, GpuSea};
+
+/// The render shader's source (validated by naga in `cargo test`).
+pub const SEA_RENDER_WGSL: &str = include_str!("../../shaders/sea_render.wgsl");
+
+/// Where the camera is and where the sun is.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct View {
+    /// Camera position, m (z up).
+    pub camera: [f64; 3],
+    /// Heading of the view, rad from +x.
+    pub yaw: f64,
+    /// Pitch of the view, rad (negative looks down).
+    pub pitch: f64,
+    /// Vertical field of view, rad.
+    pub fov_y: f64,
+    /// Sun elevation above the horizon, rad.
+    pub sun_elevation: f64,
+    /// Sun azimuth, rad from +x.
+    pub sun_azimuth: f64,
+    /// Exposure of the tone map.
+    pub exposure: f64,
+}
+
+impl Default for View {
+    fn default() -> Self {
+        View {
+            camera: [0.0, 0.0, 9.0],
+            yaw: 0.35,
+            pitch: -0.12,
+            fov_y: 50f64.to_radians(),
+            sun_elevation: 25f64.to_radians(),
+            sun_azimuth: 0.6,
+            exposure: 1.4,
+        }
+    }
+}
+
+#[repr(C)]
+#[derive(Clone, Copy, Pod, Zeroable)]
+struct BandUniform {
+    geom: [f32; 4],
+    slope_var: [f32; 4],
+}
+
+#[repr(C)]
+#[derive(Clone, Copy, Pod, Zeroable)]
+struct FrameUniform {
+    view_proj: [[f32; 4]; 4],
+    camera: [f32; 4],
+    sun_dir: [f32; 4],
+    grid: [f32; 4],
+    scatter_k: [f32; 4],
+    scatter_color: [f32; 4],
+    foam_color: [f32; 4],
+    misc: [f32; 4],
+    bands: [BandUniform; 4],
+}
+
+const RINGS: u32 = 256;
+const SPOKES: u32 = 256;
+/// Depth format of the renderer.
+pub const DEPTH: wgpu::TextureFormat = wgpu::TextureFormat::Depth32Float;
+
+/// Draws a world's sea.
+pub struct SeaRenderer {
+    sea: GpuSea,
+    frame: wgpu::Buffer,
+    inv_view_proj: wgpu::Buffer,
+    frame_bind: wgpu::BindGroup,
+    band_bind: wgpu::BindGroup,
+    sky: wgpu::RenderPipeline,
+    sea_pipeline: wgpu::RenderPipeline,
+    depth: wgpu::TextureView,
+    size: (u32, u32),
+    uniform: FrameUniform,
+}
+
+impl std::fmt::Debug for SeaRenderer {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("SeaRenderer").field("sea", &self.sea).field("size", &self.size).finish()
+    }
+}
+
+fn depth_view(device: &wgpu::Device, (w, h): (u32, u32)) -> wgpu::TextureView {
+    device
+        .create_texture(&wgpu::TextureDescriptor {
+            label: Some("depth"),
+            size: wgpu::Extent3d { width: w.max(1), height: h.max(1), depth_or_array_layers: 1 },
+            mip_level_count: 1,
+            sample_count: 1,
+            dimension: wgpu::TextureDimension::D2,
+            format: DEPTH,
+            usage: wgpu::TextureUsages::RENDER_ATTACHMENT,
+            view_formats: &[],
+        })
+        .create_view(&Default::default())
+}
+
+impl SeaRenderer {
+    /// A renderer of `world`'s sea into targets of `format` and `size`.
+    pub fn new(gpu: Gpu, world: &WorldParams, format: wgpu::TextureFormat, size: (u32, u32)) -> anyhow::Result<Self> {
+        let sea = GpuSea::new(gpu, world)?;
+        let device = &sea.gpu.device;
+        let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
+            label: Some("sea_render"),
+            source: wgpu::ShaderSource::Wgsl(SEA_RENDER_WGSL.into()),
+        });
+        let uniform_entry = |binding, visibility| wgpu::BindGroupLayoutEntry {
+            binding,
+            visibility,
+            ty: wgpu::BindingType::Buffer {
+                ty: wgpu::BufferBindingType::Uniform,
+                has_dynamic_offset: false,
+                min_binding_size: None,
+            },
+            count: None,
+        };
+        let vf = wgpu::ShaderStages::VERTEX | wgpu::ShaderStages::FRAGMENT;
+        let frame_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some("frame"),
+            entries: &[uniform_entry(0, vf), uniform_entry(1, vf)],
+        });
+        let band_entries: Vec<_> = (0..4)
+            .map(|b| wgpu::BindGroupLayoutEntry {
+                binding: b,
+                visibility: vf,
+                ty: wgpu::BindingType::Buffer {
+                    ty: wgpu::BufferBindingType::Storage { read_only: true },
+                    has_dynamic_offset: false,
+                    min_binding_size: None,
+                },
+                count: None,
+            })
+            .collect();
+        let band_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some("bands"),
+            entries: &band_entries,
+        });
+        let layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+            label: Some("render"),
+            bind_group_layouts: &[Some(&frame_layout), Some(&band_layout)],
+            immediate_size: 0,
+        });
+        let frame = device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("frame"),
+            size: std::mem::size_of::<FrameUniform>() as u64,
+            usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        let inv_view_proj = device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("inv_view_proj"),
+            size: 64,
+            usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        let frame_bind = device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("frame"),
+            layout: &frame_layout,
+            entries: &[
+                wgpu::BindGroupEntry { binding: 0, resource: frame.as_entire_binding() },
+                wgpu::BindGroupEntry { binding: 1, resource: inv_view_proj.as_entire_binding() },
+            ],
+        });
+        // Bands beyond the world's count bind band 0's buffer and are disabled in the uniform.
+        let band_bind = device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("bands"),
+            layout: &band_layout,
+            entries: &(0..4)
+                .map(|b| wgpu::BindGroupEntry {
+                    binding: b as u32,
+                    resource: sea.bands[b.min(sea.bands.len() - 1)].fields.as_entire_binding(),
+                })
+                .collect::<Vec<_>>(),
+        });
+        let pipeline = |vs: &str, fs: &str, depth_write: bool| {
+            device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+                label: Some(vs),
+                layout: Some(&layout),
+                vertex: wgpu::VertexState {
+                    module: &module,
+                    entry_point: Some(vs),
+                    compilation_options: Default::default(),
+                    buffers: &[],
+                },
+                primitive: wgpu::PrimitiveState::default(),
+                depth_stencil: Some(wgpu::DepthStencilState {
+                    format: DEPTH,
+                    depth_write_enabled: Some(depth_write),
+                    depth_compare: Some(if depth_write {
+                        wgpu::CompareFunction::Less
+                    } else {
+                        wgpu::CompareFunction::Always
+                    }),
+                    stencil: Default::default(),
+                    bias: Default::default(),
+                }),
+                multisample: Default::default(),
+                fragment: Some(wgpu::FragmentState {
+                    module: &module,
+                    entry_point: Some(fs),
+                    compilation_options: Default::default(),
+                    targets: &[Some(format.into())],
+                }),
+                multiview_mask: None,
+                cache: None,
+            })
+        };
+        let sky = pipeline("vs_sky", "fs_sky", false);
+        let sea_pipeline = pipeline("vs_sea", "fs_sea", true);
+        let depth = depth_view(device, size);
+        let mut uniform = FrameUniform::zeroed();
+        for (i, b) in sea.bands.iter().enumerate() {
+            uniform.bands[i] = BandUniform {
+                geom: [b.spec.patch_m as f32, b.spec.n as f32, 30.0 * b.spec.patch_m as f32, 1.0],
+                slope_var: [b.slope_var[0], b.slope_var[1], b.slope_var[2], 0.0],
+            };
+        }
+        Ok(SeaRenderer { sea, frame, inv_view_proj, frame_bind, band_bind, sky, sea_pipeline, depth, size, uniform })
+    }
+
+    /// The device.
+    pub fn device(&self) -> &wgpu::Device {
+        &self.sea.gpu.device
+    }
+
+    /// The queue.
+    pub fn queue(&self) -> &wgpu::Queue {
+        &self.sea.gpu.queue
+    }
+
+    /// The adapter's description.
+    pub fn adapter(&self) -> &str {
+        self.sea.adapter()
+    }
+
+    /// Resizes the depth buffer.
+    pub fn resize(&mut self, size: (u32, u32)) {
+        self.size = size;
+        self.depth = depth_view(self.device(), size);
+    }
+
+    /// Sets the camera and the sun.
+    pub fn update(&mut self, view: &View) {
+        let (w, h) = (self.size.0.max(1) as f64, self.size.1.max(1) as f64);
+        let aspect = w / h;
+        let eye = Vec3::new(view.camera[0] as f32, view.camera[1] as f32, view.camera[2] as f32);
+        let dir = Vec3::new(
+            (view.yaw.cos() * view.pitch.cos()) as f32,
+            (view.yaw.sin() * view.pitch.cos()) as f32,
+            view.pitch.sin() as f32,
+        );
+        let view_m = Mat4::look_to_rh(eye, dir, Vec3::Z);
+        let proj = Mat4::perspective_rh(view.fov_y as f32, aspect as f32, 0.2, 40_000.0);
+        let vp = proj * view_m;
+        let half_h = ((view.fov_y / 2.0).tan() * aspect).atan();
+        let sun = [
+            (view.sun_azimuth.cos() * view.sun_elevation.cos()) as f32,
+            (view.sun_azimuth.sin() * view.sun_elevation.cos()) as f32,
+            view.sun_elevation.sin() as f32,
+        ];
+        let u = &mut self.uniform;
+        u.view_proj = vp.to_cols_array_2d();
+        u.camera = [eye.x, eye.y, eye.z, (view.fov_y / h) as f32];
+        u.sun_dir = [sun[0], sun[1], sun[2], 3.0 * (sun[2].max(0.0) * 4.0).min(1.0)];
+        u.grid = [view.yaw as f32, (half_h + 0.35).min(std::f64::consts::PI) as f32, 0.5, 20_000.0];
+        u.scatter_k = [1.5, 0.18, 0.03, 0.4];
+        u.scatter_color = [0.02, 0.12, 0.13, 0.0];
+        u.foam_color = [0.85, 0.88, 0.9, 0.25];
+        u.misc = [RINGS as f32, SPOKES as f32, view.exposure as f32, 0.0];
+        self.queue().write_buffer(&self.frame, 0, bytemuck::bytes_of(&self.uniform));
+        self.queue().write_buffer(&self.inv_view_proj, 0, bytemuck::cast_slice(&vp.inverse().to_cols_array()));
+    }
+
+    /// Evaluates the sea at `t` and draws it into `target`.
+    pub fn render(&self, t: WorldTime, target: &wgpu::TextureView) -> anyhow::Result<()> {
+        let mut encoder =
+            self.device().create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("frame") });
+        self.sea.encode(t, &mut encoder)?;
+        {
+            let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
+                label: Some("sea"),
+                color_attachments: &[Some(wgpu::RenderPassColorAttachment {
+                    view: target,
+                    depth_slice: None,
+                    resolve_target: None,
+                    ops: wgpu::Operations {
+                        load: wgpu::LoadOp::Clear(wgpu::Color::BLACK),
+                        store: wgpu::StoreOp::Store,
+                    },
+                })],
+                depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
+                    view: &self.depth,
+                    depth_ops: Some(wgpu::Operations { load: wgpu::LoadOp::Clear(1.0), store: wgpu::StoreOp::Store }),
+                    stencil_ops: None,
+                }),
+                timestamp_writes: None,
+                occlusion_query_set: None,
+                multiview_mask: None,
+            });
+            pass.set_bind_group(0, &self.frame_bind, &[]);
+            pass.set_bind_group(1, &self.band_bind, &[]);
+            pass.set_pipeline(&self.sky);
+            pass.draw(0..3, 0..1);
+            pass.set_pipeline(&self.sea_pipeline);
+            pass.draw(0..(RINGS - 1) * (SPOKES - 1) * 6, 0..1);
+        }
+        self.queue().submit([encoder.finish()]);
+        Ok(())
+    }
+}
+
+/// Renders one frame offscreen and returns it as RGBA8 (sRGB) rows, top to bottom, with the
+/// adapter's name; then, when `bench_frames > 0`, renders that many more frames (each a
+/// sea evaluation and a draw, waited for) and returns their mean wall time in ms.
+pub fn render_offscreen(
+    gpu: Gpu,
+    world: &WorldParams,
+    t: WorldTime,
+    view: &View,
+    (w, h): (u32, u32),
+    bench_frames: u32,
+) -> anyhow::Result<(Vec<u8>, String, Option<f64>)> {
+    let format = wgpu::TextureFormat::Rgba8UnormSrgb;
+    let mut r = SeaRenderer::new(gpu, world, format, (w, h))?;
+    r.update(view);
+    let texture = r.device().create_texture(&wgpu::TextureDescriptor {
+        label: Some("offscreen"),
+        size: wgpu::Extent3d { width: w, height: h, depth_or_array_layers: 1 },
+        mip_level_count: 1,
+        sample_count: 1,
+        dimension: wgpu::TextureDimension::D2,
+        format,
+        usage: wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC,
+        view_formats: &[],
+    });
+    r.render(t, &texture.create_view(&Default::default()))?;
+    let row = (w * 4).div_ceil(256) * 256;
+    let buffer = r.device().create_buffer(&wgpu::BufferDescriptor {
+        label: Some("offscreen readback"),
+        size: (row * h) as u64,
+        usage: wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::MAP_READ,
+        mapped_at_creation: false,
+    });
+    let mut encoder = r.device().create_command_encoder(&Default::default());
+    encoder.copy_texture_to_buffer(
+        texture.as_image_copy(),
+        wgpu::TexelCopyBufferInfo {
+            buffer: &buffer,
+            layout: wgpu::TexelCopyBufferLayout { offset: 0, bytes_per_row: Some(row), rows_per_image: Some(h) },
+        },
+        wgpu::Extent3d { width: w, height: h, depth_or_array_layers: 1 },
+    );
+    r.queue().submit([encoder.finish()]);
+    let slice = buffer.slice(..);
+    let (tx, rx) = std::sync::mpsc::channel();
+    slice.map_async(wgpu::MapMode::Read, move |res| {
+        let _ = tx.send(res);
+    });
+    r.device().poll(wgpu::PollType::wait_indefinitely())?;
+    rx.recv()??;
+    let data = slice.get_mapped_range()?;
+    let mut rgba = Vec::with_capacity((w * h * 4) as usize);
+    for y in 0..h as usize {
+        rgba.extend_from_slice(&data[y * row as usize..y * row as usize + (w * 4) as usize]);
+    }
+    drop(data);
+    let mut frame_ms = None;
+    if bench_frames > 0 {
+        let target = texture.create_view(&Default::default());
+        let started = std::time::Instant::now();
+        for i in 0..bench_frames {
+            r.render(t.add_secs(f64::from(i + 1) / 60.0), &target)?;
+            r.device().poll(wgpu::PollType::wait_indefinitely())?;
+        }
+        frame_ms = Some(started.elapsed().as_secs_f64() * 1e3 / f64::from(bench_frames));
+    }
+    Ok((rgba, r.adapter().to_string(), frame_ms))
+}
+
+/// Writes RGBA8 pixels as a PNG.
+pub fn write_png(path: &std::path::Path, rgba: &[u8], (w, h): (u32, u32)) -> anyhow::Result<()> {
+    let file = std::io::BufWriter::new(std::fs::File::create(path)?);
+    let mut enc = png::Encoder::new(file, w, h);
+    enc.set_color(png::ColorType::Rgba);
+    enc.set_depth(png::BitDepth::Eight);
+    enc.write_header()?.write_image_data(rgba)?;
+    Ok(())
+}
