@@ -46,6 +46,54 @@ pub struct HeadlessOptions {
     /// Test aid: also send this many hostile datagrams a tick (random bytes, truncated
     /// messages, NaN inputs), to prove the server shrugs them off.
     pub hostile: u32,
+    /// Shared with a window: the session publishes the world, the clock offset and the
+    /// snapshots here, and takes the helm and sail from it.
+    pub live: Option<std::sync::Arc<std::sync::Mutex<Live>>>,
+}
+
+/// What a running session shares with the window that draws it.
+#[derive(Debug)]
+pub struct Live {
+    /// The world from the Welcome (None until it arrives).
+    pub world: Option<swell_shared::WorldParams>,
+    /// The ship this client steers.
+    pub ship: u32,
+    /// Server time minus local time, us, as the clock sync serves it (None until a pong).
+    pub offset_us: Option<i64>,
+    /// Received snapshots, for interpolation.
+    pub buffer: InterpBuffer,
+    /// The ships of the newest snapshot.
+    pub ids: Vec<u32>,
+    /// Helm and sail to send.
+    pub input: (f32, f32),
+    /// Why the session ended, once it has.
+    pub ended: Option<String>,
+}
+
+impl Live {
+    /// An empty share.
+    pub fn new() -> Self {
+        Live {
+            world: None,
+            ship: 0,
+            offset_us: None,
+            buffer: InterpBuffer::new(100_000),
+            ids: Vec::new(),
+            input: (0.0, 0.0),
+            ended: None,
+        }
+    }
+
+    /// The client's local clock, us (no skew: the window's).
+    pub fn local_now_us() -> i64 {
+        LocalClock { skew_us: 0 }.now_us()
+    }
+}
+
+impl Default for Live {
+    fn default() -> Self {
+        Live::new()
+    }
 }
 
 /// The client's own clock: Unix time in microseconds plus the injected skew.
@@ -99,6 +147,12 @@ pub async fn run(opts: HeadlessOptions) -> anyhow::Result<serde_json::Value> {
         other => anyhow::bail!("expected Welcome, got {other:?}"),
     };
     let world = scene::world_from_toml(&welcome.world_toml, "Welcome.world_toml")?;
+    if let Some(live) = &opts.live {
+        let mut l = live.lock().expect("live lock");
+        l.world = Some(world.clone());
+        l.ship = welcome.your_ship;
+        l.buffer = InterpBuffer::new((1e6 / welcome.server_tick_hz).round() as i64);
+    }
     let mut sea = SeaState::new(world)?;
     let true_offset_ms = opts.clock_skew_ms;
     let mut sync = ClockSync::new();
@@ -135,9 +189,10 @@ pub async fn run(opts: HeadlessOptions) -> anyhow::Result<serde_json::Value> {
             _ = tokio::time::sleep_until(end.into()) => break,
             _ = ping.tick() => {
                 seq = seq.wrapping_add(1);
+                let (helm, sail) = opts.live.as_ref().map_or((opts.helm, opts.sail), |l| l.lock().expect("live lock").input);
                 let msgs = [
                     ClientMessage::Ping(ClockPing { client_send_us: clock.now_us(), seq }),
-                    ClientMessage::Input(Input { seq, helm: opts.helm, sail: opts.sail }),
+                    ClientMessage::Input(Input { seq, helm, sail }),
                 ];
                 for m in msgs {
                     let _ = conn.send_datagram(Bytes::from(codec::encode(&m)?));
@@ -182,9 +237,19 @@ pub async fn run(opts: HeadlessOptions) -> anyhow::Result<serde_json::Value> {
                         if let Ok(s) = ClockSample::from_exchange(p.client_send_us, p.server_recv_us, p.server_send_us, t3) {
                             stats.rtt_ms.push(s.delay_us as f64 / 1e3);
                             let _ = sync.add_sample(s);
+                            if let Some(live) = &opts.live {
+                                live.lock().expect("live lock").offset_us = sync.server_time(t3).map(|st| st - t3);
+                            }
                         }
                     }
-                    Ok(ServerMessage::Snapshot(s)) => on_snapshot(s, &mut sea, &mut history, &mut stats, log.as_mut())?,
+                    Ok(ServerMessage::Snapshot(s)) => {
+                        if let Some(live) = &opts.live {
+                            let mut l = live.lock().expect("live lock");
+                            l.ids = s.ships.iter().map(|x| x.id).collect();
+                            l.buffer.push(s.clone());
+                        }
+                        on_snapshot(s, &mut sea, &mut history, &mut stats, log.as_mut())?
+                    }
                     Ok(_) => {}
                     Err(_) => stats.decode_errors += 1,
                 }

@@ -160,6 +160,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 helm: cli.helm,
                 sail: cli.sail,
                 hostile: cli.hostile.min(100),
+                live: None,
             };
             let rt = tokio::runtime::Builder::new_current_thread().enable_all().build()?;
             let summary = rt.block_on(headless::run(opts))?;
@@ -181,12 +182,33 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 cli.sun_elevation_deg.is_finite() && cli.sun_elevation_deg.abs() <= 90.0,
                 "--sun-elevation-deg must be within [-90, 90]"
             );
-            let world = scene::load(&scene)?.world;
+            let scene = scene::load(&scene)?;
             let t = WorldTime::from_secs_f64(cli.time).context("--time must be finite")?;
             let view = render::View { sun_elevation: cli.sun_elevation_deg.to_radians(), ..Default::default() };
             let size = (cli.width, cli.height);
-            let (rgba, adapter, frame_ms) =
-                render::render_offscreen(gpu::Gpu::new()?, &world, t, &view, size, cli.bench_frames.unwrap_or(0))?;
+            // The scene's ships where they start, level at their equilibrium draft.
+            let ships: Vec<render::ShipDraw> = scene
+                .ships
+                .iter()
+                .filter_map(|s| {
+                    let c = scene.class_of(s)?;
+                    Some(render::ShipDraw {
+                        position: [s.x_m, s.y_m, -c.equilibrium_draft()],
+                        angles: [s.heading_rad as f32, 0.0, 0.0],
+                        size: [c.length_m as f32, c.beam_m as f32, c.hull_depth() as f32],
+                        color: [0.3, 0.2, 0.12],
+                    })
+                })
+                .collect();
+            let (rgba, adapter, frame_ms) = render::render_offscreen(
+                gpu::Gpu::new()?,
+                &scene.world,
+                &ships,
+                t,
+                &view,
+                size,
+                cli.bench_frames.unwrap_or(0),
+            )?;
             render::write_png(&out, &rgba, size)?;
             eprintln!("swell-client: {} ({}x{}) on {adapter}", out.display(), cli.width, cli.height);
             if let Some(n) = cli.bench_frames {
@@ -205,30 +227,32 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             Ok(())
         }
         None if cli.connect.is_some() => {
-            anyhow::bail!(
-                "joining a dedicated server in a window is not built yet: use --headless --connect ADDR --cert FILE"
-            )
+            let connect = cli.connect.context("checked")?;
+            let cert = cli.cert.context("--connect needs --cert FILE (the server prints its path)")?;
+            windowed(connect, cert, cli.frames, cli.json)
         }
         None => local(cli.frames, cli.json),
     }
 }
 
-/// The main job: an embedded server on the default scene, and the window drawing its sea at
-/// the server's own world time.
+/// The main job: an embedded server on the default scene, joined over QUIC like any other,
+/// and the window drawing its sea and ships.
 fn local(frames: Option<u64>, json: bool) -> anyhow::Result<()> {
     const DEFAULT_SCENE: &str = include_str!("../../scenes/open_ocean.toml");
     let scene = scene::parse(DEFAULT_SCENE, "built-in open_ocean.toml")?;
-    let clock = swell_server::clock::ServerClock::new(WorldTime::ZERO);
+    let dir = std::env::temp_dir().join(format!("swell-local-{}", std::process::id()));
+    std::fs::create_dir_all(&dir)?;
+    let (port_file, cert) = (dir.join("port"), dir.join("cert.der"));
     let opts = swell_server::serve::ServerOptions {
-        scene: scene.clone(),
+        scene,
         bind: "127.0.0.1:0".parse().expect("address"),
         tick_hz: 10.0,
         start_time: WorldTime::ZERO,
         duration: None,
         json: false,
-        port_file: None,
-        cert_out: None,
-        clock: Some(clock),
+        port_file: Some(port_file.clone()),
+        cert_out: Some(cert.clone()),
+        clock: None,
     };
     std::thread::spawn(move || {
         let rt =
@@ -237,7 +261,61 @@ fn local(frames: Option<u64>, json: bool) -> anyhow::Result<()> {
             eprintln!("swell-client: embedded server: {e:#}");
         }
     });
-    let (drawn, frame_ms) = window::run(scene.world, Box::new(move || clock.now()), frames)?;
+    let started = std::time::Instant::now();
+    while !(port_file.exists() && cert.exists()) {
+        anyhow::ensure!(started.elapsed().as_secs() < 20, "the embedded server did not start");
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    std::thread::sleep(std::time::Duration::from_millis(50));
+    let addr = std::fs::read_to_string(&port_file)?.trim().parse()?;
+    let result = windowed(addr, cert, frames, json);
+    let _ = std::fs::remove_dir_all(&dir);
+    result
+}
+
+/// A window on a server: a session thread (the headless client's loop, sharing what it
+/// receives) and the window drawing it.
+fn windowed(connect: SocketAddr, cert: PathBuf, frames: Option<u64>, json: bool) -> anyhow::Result<()> {
+    let live = std::sync::Arc::new(std::sync::Mutex::new(headless::Live::new()));
+    let opts = headless::HeadlessOptions {
+        connect,
+        cert,
+        duration: 1e9,
+        json: false,
+        clock_skew_ms: 0.0,
+        resume: None,
+        interp_delay_ms: 150.0,
+        snapshot_log: None,
+        helm: 0.0,
+        sail: 0.0,
+        hostile: 0,
+        live: Some(live.clone()),
+    };
+    let session = live.clone();
+    std::thread::spawn(move || {
+        let rt = tokio::runtime::Builder::new_current_thread().enable_all().build().expect("tokio runtime");
+        let end = match rt.block_on(headless::run(opts)) {
+            Ok(_) => "session ended".to_string(),
+            Err(e) => format!("{e:#}"),
+        };
+        session.lock().expect("live lock").ended = Some(end);
+    });
+    let started = std::time::Instant::now();
+    let world = loop {
+        {
+            let l = live.lock().expect("live lock");
+            if let Some(w) = &l.world {
+                break w.clone();
+            }
+            if let Some(e) = &l.ended {
+                anyhow::bail!("could not join {connect}: {e}");
+            }
+        }
+        anyhow::ensure!(started.elapsed().as_secs() < 20, "no Welcome from {connect} within 20 s");
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    };
+    let fallback = swell_server::clock::ServerClock::new(WorldTime::ZERO);
+    let (drawn, frame_ms) = window::run(world, Box::new(move || fallback.now()), Some(live), frames)?;
     if json {
         println!("{}", serde_json::json!({ "frames": drawn, "frame_ms": frame_ms }));
     } else {
