@@ -18,8 +18,13 @@ struct Params {
     time_frac: f32,
     dk: f32,
     lambda: f32,
-    pad0: f32,
-    pad1: f32,
+    // Foam step (see shared/src/foam.rs): dt, threshold, gain, decay time, diffusion.
+    dt: f32,
+    foam_threshold: f32,
+    foam_gain: f32,
+    foam_decay_s: f32,
+    foam_diffusion: f32,
+    pad: f32,
 }
 
 struct Mode {
@@ -37,6 +42,9 @@ struct Mode {
 @group(0) @binding(1) var<storage, read> modes: array<Mode>;
 // Four N x N complex fields, one after another.
 @group(0) @binding(2) var<storage, read_write> fields: array<vec2<f32>>;
+// Foam energy: last step's (read) and this step's (written, then copied back).
+@group(0) @binding(3) var<storage, read> foam_in: array<f32>;
+@group(0) @binding(4) var<storage, read_write> foam_out: array<f32>;
 
 const TAU: f32 = 6.283185307179586;
 
@@ -145,4 +153,28 @@ fn fft_rows(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_id) 
 fn fft_cols(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_id) lid: vec3<u32>) {
     let n = params.n;
     fft_line(wg.y * n * n + wg.x, n, lid.x);
+}
+
+// One foam step of `dt`, from this band's Jacobian at the new time (shared::foam).
+@compute @workgroup_size(8, 8, 1)
+fn foam(@builtin(global_invocation_id) id: vec3<u32>) {
+    let n = params.n;
+    if id.x >= n || id.y >= n {
+        return;
+    }
+    let i = id.y * n + id.x;
+    let nn = n * n;
+    let jxx = fields[2u * nn + i].y;
+    let j3 = fields[3u * nn + i];
+    let jac = (1.0 + jxx) * (1.0 + j3.x) - j3.y * j3.y;
+    let dt = params.dt;
+    let a = min(params.foam_diffusion * dt, 0.2);
+    let fade = exp(-dt / max(params.foam_decay_s, 1e-3));
+    let l = id.y * n + (id.x + n - 1u) % n;
+    let r = id.y * n + (id.x + 1u) % n;
+    let u = ((id.y + n - 1u) % n) * n + id.x;
+    let d = ((id.y + 1u) % n) * n + id.x;
+    let blur = (1.0 - 4.0 * a) * foam_in[i] + a * (foam_in[l] + foam_in[r] + foam_in[u] + foam_in[d]);
+    let inject = params.foam_gain * dt * max(params.foam_threshold - jac, 0.0);
+    foam_out[i] = min(fade * blur + inject, 1.0);
 }

@@ -26,7 +26,7 @@ struct Frame {
     grid: vec4<f32>,         // yaw, half angle of the wedge, r_min, r_max
     scatter_k: vec4<f32>,    // k1..k4
     scatter_color: vec4<f32>,
-    foam_color: vec4<f32>,   // rgb, w = Jacobian threshold
+    foam_color: vec4<f32>,   // rgb, w unused
     misc: vec4<f32>,         // grid rings, grid spokes, exposure, unused
     bands: array<Band, 4>,
 }
@@ -36,6 +36,40 @@ struct Frame {
 @group(1) @binding(1) var<storage, read> band1: array<vec2<f32>>;
 @group(1) @binding(2) var<storage, read> band2: array<vec2<f32>>;
 @group(1) @binding(3) var<storage, read> band3: array<vec2<f32>>;
+// Foam energy per band (sea_cascade.wgsl's `foam`).
+@group(1) @binding(4) var<storage, read> foam0: array<f32>;
+@group(1) @binding(5) var<storage, read> foam1: array<f32>;
+@group(1) @binding(6) var<storage, read> foam2: array<f32>;
+@group(1) @binding(7) var<storage, read> foam3: array<f32>;
+
+fn fetch_foam(b: u32, i: u32) -> f32 {
+    switch b {
+        case 0u: { return foam0[i]; }
+        case 1u: { return foam1[i]; }
+        case 2u: { return foam2[i]; }
+        default: { return foam3[i]; }
+    }
+}
+
+// Bilinear, periodic foam energy of band `b` at world (x, y).
+fn sample_foam(b: u32, p: vec2<f32>) -> f32 {
+    let g = frame.bands[b].geom;
+    let n = u32(g.y);
+    let u = p / g.x * g.y;
+    let uf = floor(u);
+    let t = u - uf;
+    let base = vec2<i32>(uf);
+    var e = 0.0;
+    for (var j = 0u; j < 4u; j++) {
+        let dx = i32(j & 1u);
+        let dy = i32(j >> 1u);
+        let ix = u32((base.x + dx) % i32(n) + i32(n)) % n;
+        let iy = u32((base.y + dy) % i32(n) + i32(n)) % n;
+        let w = select(1.0 - t.x, t.x, dx == 1) * select(1.0 - t.y, t.y, dy == 1);
+        e += w * fetch_foam(b, iy * n + ix);
+    }
+    return e;
+}
 
 const PI: f32 = 3.141592653589793;
 
@@ -180,7 +214,7 @@ fn fs_sea(in: VsOut) -> @location(0) vec4<f32> {
     // First and second slope moments, summed over bands by the talk's rule.
     var m1 = vec2<f32>(0.0);
     var m2 = vec3<f32>(0.0); // E[x^2], E[y^2], E[xy]
-    var jac = vec3<f32>(0.0);
+    var foam = 0.0;
     var height = 0.0;
     for (var b = 0u; b < 4u; b++) {
         let g = frame.bands[b].geom;
@@ -195,7 +229,7 @@ fn fs_sea(in: VsOut) -> @location(0) vec4<f32> {
         if w > 0.0 {
             let s = sample_band(b, in.grid_xy);
             e1 = w * (1.0 - unresolved) * vec2<f32>(s.f0.y, s.f2.x);
-            jac += w * vec3<f32>(s.f2.y, s.f3.x, s.f3.y);
+            foam += w * sample_foam(b, in.grid_xy);
             height += w * s.f0.x;
         }
         // The band's variance below the footprint, or all of it once faded out.
@@ -204,8 +238,8 @@ fn fs_sea(in: VsOut) -> @location(0) vec4<f32> {
         m2 += e2 + vec3<f32>(2.0 * m1.x * e1.x, 2.0 * m1.y * e1.y, m1.x * e1.y + m1.y * e1.x);
         m1 += e1;
     }
-    let j = (1.0 + jac.x) * (1.0 + jac.y) - jac.z * jac.z;
-    let foam = clamp((frame.foam_color.w - j) * 2.0, 0.0, 1.0);
+    // Turbulent energy summed over bands, as the talk does.
+    foam = clamp(foam, 0.0, 1.0);
     // Covariance (LEADR), with a capillary floor and foam's extra roughness.
     var sx2 = max(m2.x - m1.x * m1.x, 0.0) + 2e-4 + 0.02 * foam;
     var sy2 = max(m2.y - m1.y * m1.y, 0.0) + 2e-4 + 0.02 * foam;

@@ -7,6 +7,7 @@ use anyhow::Context;
 use bytemuck::{Pod, Zeroable};
 use swell_shared::bands::BandSpec;
 use swell_shared::cascade::h0_mode;
+use swell_shared::foam::FoamParams;
 use swell_shared::{dispersion, WorldParams, WorldTime};
 use wgpu::util::DeviceExt;
 
@@ -51,7 +52,9 @@ struct Params {
     time_frac: f32,
     dk: f32,
     lambda: f32,
-    pad: [f32; 2],
+    dt: f32,
+    foam: [f32; 4],
+    pad: f32,
 }
 
 #[repr(C)]
@@ -82,6 +85,9 @@ pub struct Band {
     params: wgpu::Buffer,
     /// The four packed fields (storage).
     pub fields: wgpu::Buffer,
+    /// Foam energy, `N x N` f32 (storage).
+    pub foam: wgpu::Buffer,
+    foam_next: wgpu::Buffer,
     readback: wgpu::Buffer,
     bind: wgpu::BindGroup,
 }
@@ -96,6 +102,9 @@ pub struct GpuSea {
     evolve: wgpu::ComputePipeline,
     rows: wgpu::ComputePipeline,
     cols: wgpu::ComputePipeline,
+    foam: wgpu::ComputePipeline,
+    /// Foam tuning.
+    pub foam_params: FoamParams,
 }
 
 impl std::fmt::Debug for GpuSea {
@@ -137,6 +146,8 @@ impl GpuSea {
                 },
                 storage(1, true),
                 storage(2, false),
+                storage(3, true),
+                storage(4, false),
             ],
         });
         let layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
@@ -154,7 +165,8 @@ impl GpuSea {
                 cache: None,
             })
         };
-        let (evolve, rows, cols) = (pipeline("evolve"), pipeline("fft_rows"), pipeline("fft_cols"));
+        let (evolve, rows, cols, foam) =
+            (pipeline("evolve"), pipeline("fft_rows"), pipeline("fft_cols"), pipeline("foam"));
         let mut bands = Vec::new();
         for spec in world.layout()? {
             anyhow::ensure!(spec.n <= 512, "band {} has N = {}: the GPU path takes N <= 512", spec.index, spec.n);
@@ -211,6 +223,15 @@ impl GpuSea {
                 usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
                 mapped_at_creation: false,
             });
+            let foam_buffer = |label| {
+                device.create_buffer(&wgpu::BufferDescriptor {
+                    label: Some(label),
+                    size: (n * n * 4) as u64,
+                    usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC | wgpu::BufferUsages::COPY_DST,
+                    mapped_at_creation: false,
+                })
+            };
+            let (foam, foam_next) = (foam_buffer("foam"), foam_buffer("foam next"));
             let bind = device.create_bind_group(&wgpu::BindGroupDescriptor {
                 label: Some("band"),
                 layout: &bind_layout,
@@ -218,12 +239,23 @@ impl GpuSea {
                     wgpu::BindGroupEntry { binding: 0, resource: params.as_entire_binding() },
                     wgpu::BindGroupEntry { binding: 1, resource: modes.as_entire_binding() },
                     wgpu::BindGroupEntry { binding: 2, resource: fields.as_entire_binding() },
+                    wgpu::BindGroupEntry { binding: 3, resource: foam.as_entire_binding() },
+                    wgpu::BindGroupEntry { binding: 4, resource: foam_next.as_entire_binding() },
                 ],
             });
             let slope_var = slope_var.map(|v| v as f32);
-            bands.push(Band { spec, slope_var, params, fields, readback, bind });
+            bands.push(Band { spec, slope_var, params, fields, foam, foam_next, readback, bind });
         }
-        Ok(GpuSea { gpu, bands, lambda: world.choppiness as f32, evolve, rows, cols })
+        Ok(GpuSea {
+            gpu,
+            bands,
+            lambda: world.choppiness as f32,
+            evolve,
+            rows,
+            cols,
+            foam,
+            foam_params: FoamParams::default(),
+        })
     }
 
     /// The adapter's description.
@@ -238,7 +270,7 @@ impl GpuSea {
     pub fn evaluate(&self, t: WorldTime) -> anyhow::Result<Vec<Vec<[f32; 2]>>> {
         let (device, queue) = (&self.gpu.device, &self.gpu.queue);
         let mut encoder = device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("sea") });
-        self.encode(t, &mut encoder)?;
+        self.encode(t, None, &mut encoder)?;
         for b in &self.bands {
             encoder.copy_buffer_to_buffer(&b.fields, 0, &b.readback, 0, b.fields.size());
         }
@@ -261,10 +293,10 @@ impl GpuSea {
     }
 
     /// Records the evaluation of every band at `t` into `encoder` (the fields stay on the
-    /// GPU for the renderer).
+    /// GPU for the renderer), and a foam step of `foam_dt` seconds when given.
     ///
     /// Times before the epoch or past 2^32 s are refused: the GPU's seconds are a `u32`.
-    pub fn encode(&self, t: WorldTime, encoder: &mut wgpu::CommandEncoder) -> anyhow::Result<()> {
+    pub fn encode(&self, t: WorldTime, foam_dt: Option<f64>, encoder: &mut wgpu::CommandEncoder) -> anyhow::Result<()> {
         let (s, u) = t.split();
         anyhow::ensure!((0..1 << 32).contains(&s), "world time {s} s is outside the GPU's range [0, 2^32) s");
         for b in &self.bands {
@@ -276,7 +308,14 @@ impl GpuSea {
                 time_frac: u as f32,
                 dk: b.spec.dk() as f32,
                 lambda: self.lambda,
-                pad: [0.0; 2],
+                dt: foam_dt.unwrap_or(0.0) as f32,
+                foam: [
+                    self.foam_params.threshold,
+                    self.foam_params.gain,
+                    self.foam_params.decay_s,
+                    self.foam_params.diffusion,
+                ],
+                pad: 0.0,
             };
             self.gpu.queue.write_buffer(&b.params, 0, bytemuck::bytes_of(&p));
             let mut pass = encoder
@@ -288,7 +327,46 @@ impl GpuSea {
             pass.dispatch_workgroups(n, 4, 1);
             pass.set_pipeline(&self.cols);
             pass.dispatch_workgroups(n, 4, 1);
+            if foam_dt.is_some_and(|dt| dt > 0.0 && dt.is_finite()) {
+                pass.set_pipeline(&self.foam);
+                pass.dispatch_workgroups(n.div_ceil(8), n.div_ceil(8), 1);
+                drop(pass);
+                encoder.copy_buffer_to_buffer(&b.foam_next, 0, &b.foam, 0, b.foam.size());
+            }
         }
         Ok(())
+    }
+
+    /// Steps foam `steps` times by `dt` from `t0` (evaluating the sea at each new time) and
+    /// reads every band's foam energy back.
+    pub fn foam_steps(&self, t0: WorldTime, dt: f64, steps: u32) -> anyhow::Result<Vec<Vec<f32>>> {
+        let (device, queue) = (&self.gpu.device, &self.gpu.queue);
+        for k in 1..=steps {
+            let mut encoder = device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("foam") });
+            self.encode(t0.add_secs(dt * f64::from(k)), Some(dt), &mut encoder)?;
+            queue.submit([encoder.finish()]);
+        }
+        let mut out = Vec::new();
+        for b in &self.bands {
+            let buf = device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some("foam readback"),
+                size: b.foam.size(),
+                usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+                mapped_at_creation: false,
+            });
+            let mut encoder = device.create_command_encoder(&Default::default());
+            encoder.copy_buffer_to_buffer(&b.foam, 0, &buf, 0, b.foam.size());
+            queue.submit([encoder.finish()]);
+            let slice = buf.slice(..);
+            let (tx, rx) = std::sync::mpsc::channel();
+            slice.map_async(wgpu::MapMode::Read, move |r| {
+                let _ = tx.send(r);
+            });
+            device.poll(wgpu::PollType::wait_indefinitely())?;
+            rx.recv().context("map callback dropped")??;
+            let view = slice.get_mapped_range()?;
+            out.push(bytemuck::cast_slice::<u8, f32>(&view).to_vec());
+        }
+        Ok(out)
     }
 }

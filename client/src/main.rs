@@ -347,7 +347,28 @@ fn gpu_check(scene: PathBuf, json: bool) -> anyhow::Result<()> {
             rows.push(serde_json::json!({ "band": band.spec.index, "time_s": t_s, "max_abs_err_m": err }));
         }
     }
-    let v = serde_json::json!({ "adapter": gpu.adapter(), "results": rows, "max_abs_err_m": worst });
+    // Foam: 20 steps of 0.1 s from t = 1e4 s on both paths (the GPU's starts from zero too).
+    let (t0, dt, steps) = (WorldTime::from_secs_f64(1e4).context("finite")?, 0.1, 20);
+    let gpu_foam = gpu.foam_steps(t0, dt, steps)?;
+    let mut cpu = SeaState::new(world.clone())?;
+    let mut cpu_foam: Vec<_> = cpu.bands().iter().map(|b| swell_shared::foam::FoamField::new(b.spec.n)).collect();
+    for k in 1..=steps {
+        cpu.update(t0.add_secs(dt * f64::from(k)));
+        for (f, b) in cpu_foam.iter_mut().zip(cpu.bands()) {
+            f.step(b, dt, &gpu.foam_params);
+        }
+    }
+    let foam: Vec<_> = cpu_foam
+        .iter()
+        .zip(&gpu_foam)
+        .enumerate()
+        .map(|(b, (c, g))| {
+            let err = c.energy().iter().zip(g).map(|(a, b)| (a - b).abs()).fold(0.0f32, f32::max);
+            let max = c.energy().iter().copied().fold(0.0f32, f32::max);
+            serde_json::json!({ "band": b, "max_abs_err": err, "max_energy": max })
+        })
+        .collect();
+    let v = serde_json::json!({ "adapter": gpu.adapter(), "results": rows, "max_abs_err_m": worst, "foam": foam });
     if json {
         println!("{v}");
     } else {

@@ -144,6 +144,7 @@ pub struct SeaRenderer {
     depth: wgpu::TextureView,
     size: (u32, u32),
     uniform: FrameUniform,
+    last_time: std::cell::Cell<Option<WorldTime>>,
 }
 
 impl std::fmt::Debug for SeaRenderer {
@@ -191,7 +192,7 @@ impl SeaRenderer {
             label: Some("frame"),
             entries: &[uniform_entry(0, vf), uniform_entry(1, vf)],
         });
-        let band_entries: Vec<_> = (0..4)
+        let band_entries: Vec<_> = (0..8)
             .map(|b| wgpu::BindGroupLayoutEntry {
                 binding: b,
                 visibility: vf,
@@ -236,10 +237,12 @@ impl SeaRenderer {
         let band_bind = device.create_bind_group(&wgpu::BindGroupDescriptor {
             label: Some("bands"),
             layout: &band_layout,
-            entries: &(0..4)
-                .map(|b| wgpu::BindGroupEntry {
-                    binding: b as u32,
-                    resource: sea.bands[b.min(sea.bands.len() - 1)].fields.as_entire_binding(),
+            entries: &(0..8)
+                .map(|i| {
+                    // Bindings 0-3: each band's fields; 4-7: its foam energy.
+                    let b = &sea.bands[(i % 4).min(sea.bands.len() - 1)];
+                    let buffer = if i < 4 { &b.fields } else { &b.foam };
+                    wgpu::BindGroupEntry { binding: i as u32, resource: buffer.as_entire_binding() }
                 })
                 .collect::<Vec<_>>(),
         });
@@ -352,6 +355,7 @@ impl SeaRenderer {
             depth,
             size,
             uniform,
+            last_time: std::cell::Cell::new(None),
         })
     }
 
@@ -432,7 +436,11 @@ impl SeaRenderer {
     pub fn render(&self, t: WorldTime, target: &wgpu::TextureView) -> anyhow::Result<()> {
         let mut encoder =
             self.device().create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("frame") });
-        self.sea.encode(t, &mut encoder)?;
+        // Foam steps by the time since the last frame (none on the first, at most 0.25 s).
+        let foam_dt =
+            self.last_time.get().map(|last| ((t.as_micros() - last.as_micros()) as f64 * 1e-6).clamp(0.0, 0.25));
+        self.last_time.set(Some(t));
+        self.sea.encode(t, foam_dt, &mut encoder)?;
         {
             let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
                 label: Some("sea"),
@@ -488,6 +496,14 @@ pub fn render_offscreen(
     let mut r = SeaRenderer::new(gpu, world, format, (w, h))?;
     r.update(view);
     r.set_ships(ships);
+    // Foam has memory: grow it over the 3 s before the frame, in fixed steps, so the frame
+    // is the same every time.
+    for k in (1..=30).rev() {
+        let mut encoder = r.device().create_command_encoder(&Default::default());
+        r.sea.encode(t.add_secs(-0.1 * f64::from(k)), Some(0.1), &mut encoder)?;
+        r.queue().submit([encoder.finish()]);
+    }
+    r.last_time.set(Some(t.add_secs(-0.1)));
     let texture = r.device().create_texture(&wgpu::TextureDescriptor {
         label: Some("offscreen"),
         size: wgpu::Extent3d { width: w, height: h, depth_or_array_layers: 1 },

@@ -55,3 +55,24 @@ fn gpu_sea_matches_the_cpu_sea() {
         );
     }
 }
+
+#[test]
+fn gpu_foam_matches_the_cpu_reference_on_a_breaking_sea() {
+    let scene = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../scenes/storm.toml");
+    let out = Command::new(env!("CARGO_BIN_EXE_swell-client"))
+        .args(["gpu-check", "--json", "--scene"])
+        .arg(&scene)
+        .env("XDG_RUNTIME_DIR", std::env::temp_dir())
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "gpu-check failed: {}", String::from_utf8_lossy(&out.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let foam = v["foam"].as_array().unwrap();
+    let most = foam.iter().map(|f| f["max_energy"].as_f64().unwrap()).fold(0.0, f64::max);
+    assert!(most > 0.05, "the storm raised no foam to compare: {v}");
+    for f in foam {
+        // f32 Jacobians through two FFT paths, 20 steps: energy agrees to 1e-3 of its range.
+        let e = f["max_abs_err"].as_f64().unwrap();
+        assert!(e < 1e-3, "band {}: |GPU - CPU| foam = {e} (allowed 1e-3)", f["band"]);
+    }
+}

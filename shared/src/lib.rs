@@ -27,6 +27,7 @@ pub mod buoyancy;
 pub mod cascade;
 pub mod dispersion;
 pub mod ewave;
+pub mod foam;
 pub mod hash;
 pub mod height;
 pub mod net;
