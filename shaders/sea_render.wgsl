@@ -115,6 +115,35 @@ fn sample_band(b: u32, p: vec2<f32>) -> Sample {
     return s;
 }
 
+fn catmull_rom(t: f32) -> vec4<f32> {
+    let t2 = t * t;
+    let t3 = t2 * t;
+    return 0.5 * vec4<f32>(-t3 + 2.0 * t2 - t, 3.0 * t3 - 5.0 * t2 + 2.0, -3.0 * t3 + 4.0 * t2 + t, t3 - t2);
+}
+
+// Catmull-Rom bicubic slope (dh/dx, dh/dy) of band `b` at world (x, y): the talk's bicubic
+// filtering of the most detailed band, where it is magnified.
+fn bicubic_slope(b: u32, p: vec2<f32>) -> vec2<f32> {
+    let g = frame.bands[b].geom;
+    let n = u32(g.y);
+    let nn = n * n;
+    let u = p / g.x * g.y;
+    let uf = floor(u);
+    let wx = catmull_rom(u.x - uf.x);
+    let wy = catmull_rom(u.y - uf.y);
+    let base = vec2<i32>(uf) - vec2<i32>(1, 1);
+    var s = vec2<f32>(0.0);
+    for (var j = 0; j < 4; j++) {
+        let iy = u32((base.y + j) % i32(n) + i32(n)) % n;
+        for (var i = 0; i < 4; i++) {
+            let ix = u32((base.x + i) % i32(n) + i32(n)) % n;
+            let k = iy * n + ix;
+            s += wx[i] * wy[j] * vec2<f32>(fetch(b, k).y, fetch(b, 2u * nn + k).x);
+        }
+    }
+    return s;
+}
+
 // Each band fades out between 30 and 60 of its periods from the camera.
 fn fade(b: u32, dist: f32) -> f32 {
     let g = frame.bands[b].geom;
@@ -122,6 +151,17 @@ fn fade(b: u32, dist: f32) -> f32 {
         return 0.0;
     }
     return 1.0 - smoothstep(g.z, 2.0 * g.z, dist);
+}
+
+// The index of the finest enabled band.
+fn last_band() -> u32 {
+    var last = 0u;
+    for (var b = 0u; b < 4u; b++) {
+        if frame.bands[b].geom.w > 0.5 {
+            last = b;
+        }
+    }
+    return last;
 }
 
 struct VsOut {
@@ -228,7 +268,13 @@ fn fs_sea(in: VsOut) -> @location(0) vec4<f32> {
         var e2 = vec3<f32>(0.0);
         if w > 0.0 {
             let s = sample_band(b, in.grid_xy);
-            e1 = w * (1.0 - unresolved) * vec2<f32>(s.f0.y, s.f2.x);
+            var slope = vec2<f32>(s.f0.y, s.f2.x);
+            // The finest band: lerp from bilinear to bicubic as it is magnified.
+            let cubic = clamp(-mip, 0.0, 1.0);
+            if b == last_band() && cubic > 0.0 {
+                slope = mix(slope, bicubic_slope(b, in.grid_xy), cubic);
+            }
+            e1 = w * (1.0 - unresolved) * slope;
             foam += w * sample_foam(b, in.grid_xy);
             height += w * s.f0.x;
         }
