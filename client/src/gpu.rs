@@ -275,21 +275,7 @@ impl GpuSea {
             encoder.copy_buffer_to_buffer(&b.fields, 0, &b.readback, 0, b.fields.size());
         }
         queue.submit([encoder.finish()]);
-        let mut out = Vec::new();
-        for b in &self.bands {
-            let slice = b.readback.slice(..);
-            let (tx, rx) = std::sync::mpsc::channel();
-            slice.map_async(wgpu::MapMode::Read, move |r| {
-                let _ = tx.send(r);
-            });
-            device.poll(wgpu::PollType::wait_indefinitely())?;
-            rx.recv().context("map callback dropped")??;
-            let view = slice.get_mapped_range()?;
-            out.push(bytemuck::cast_slice::<u8, [f32; 2]>(&view).to_vec());
-            drop(view);
-            b.readback.unmap();
-        }
-        Ok(out)
+        self.bands.iter().map(|b| read_mapped(device, &b.readback)).collect()
     }
 
     /// Records the evaluation of every band at `t` into `encoder` (the fields stay on the
@@ -357,16 +343,22 @@ impl GpuSea {
             let mut encoder = device.create_command_encoder(&Default::default());
             encoder.copy_buffer_to_buffer(&b.foam, 0, &buf, 0, b.foam.size());
             queue.submit([encoder.finish()]);
-            let slice = buf.slice(..);
-            let (tx, rx) = std::sync::mpsc::channel();
-            slice.map_async(wgpu::MapMode::Read, move |r| {
-                let _ = tx.send(r);
-            });
-            device.poll(wgpu::PollType::wait_indefinitely())?;
-            rx.recv().context("map callback dropped")??;
-            let view = slice.get_mapped_range()?;
-            out.push(bytemuck::cast_slice::<u8, f32>(&view).to_vec());
+            out.push(read_mapped(device, &buf)?);
         }
         Ok(out)
     }
+}
+
+/// Waits for the GPU, maps a `MAP_READ` buffer and copies its contents out.
+pub fn read_mapped<T: Pod>(device: &wgpu::Device, buffer: &wgpu::Buffer) -> anyhow::Result<Vec<T>> {
+    let slice = buffer.slice(..);
+    let (tx, rx) = std::sync::mpsc::channel();
+    slice.map_async(wgpu::MapMode::Read, move |r| {
+        let _ = tx.send(r);
+    });
+    device.poll(wgpu::PollType::wait_indefinitely())?;
+    rx.recv().context("map callback dropped")??;
+    let out = bytemuck::cast_slice::<u8, T>(&slice.get_mapped_range()?).to_vec();
+    buffer.unmap();
+    Ok(out)
 }

@@ -532,19 +532,11 @@ pub fn render_offscreen(
         wgpu::Extent3d { width: w, height: h, depth_or_array_layers: 1 },
     );
     r.queue().submit([encoder.finish()]);
-    let slice = buffer.slice(..);
-    let (tx, rx) = std::sync::mpsc::channel();
-    slice.map_async(wgpu::MapMode::Read, move |res| {
-        let _ = tx.send(res);
-    });
-    r.device().poll(wgpu::PollType::wait_indefinitely())?;
-    rx.recv()??;
-    let data = slice.get_mapped_range()?;
+    let data: Vec<u8> = crate::gpu::read_mapped(r.device(), &buffer)?;
     let mut rgba = Vec::with_capacity((w * h * 4) as usize);
     for y in 0..h as usize {
         rgba.extend_from_slice(&data[y * row as usize..y * row as usize + (w * 4) as usize]);
     }
-    drop(data);
     let mut frame_ms = None;
     if bench_frames > 0 {
         let target = texture.create_view(&Default::default());

@@ -27,11 +27,11 @@ fn every_shader_parses_and_validates() {
     assert!(count >= 1, "no shaders found in {}", shaders().display());
 }
 
-/// Runs on whatever adapter wgpu finds; with none it fails (it never skips): install a
-/// Vulkan driver (`apt-get install mesa-vulkan-drivers` gives lavapipe).
-#[test]
-fn gpu_sea_matches_the_cpu_sea() {
-    let scene = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../scenes/open_ocean.toml");
+/// `swell-client gpu-check --json` on a shipped scene. Runs on whatever adapter wgpu finds;
+/// with none it fails (it never skips): install a Vulkan driver (`apt-get install
+/// mesa-vulkan-drivers` gives lavapipe).
+fn gpu_check(scene: &str) -> serde_json::Value {
+    let scene = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join(format!("../scenes/{scene}.toml"));
     let out = Command::new(env!("CARGO_BIN_EXE_swell-client"))
         .args(["gpu-check", "--json", "--scene"])
         .arg(&scene)
@@ -42,6 +42,12 @@ fn gpu_sea_matches_the_cpu_sea() {
     assert!(out.status.success(), "gpu-check failed (is a Vulkan driver installed?): {stderr}");
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     eprintln!("{v}");
+    v
+}
+
+#[test]
+fn gpu_sea_matches_the_cpu_sea() {
+    let v = gpu_check("open_ocean");
     let results = v["results"].as_array().unwrap();
     assert_eq!(results.len(), 12, "4 bands x 3 times");
     for r in results {
@@ -58,15 +64,7 @@ fn gpu_sea_matches_the_cpu_sea() {
 
 #[test]
 fn gpu_foam_matches_the_cpu_reference_on_a_breaking_sea() {
-    let scene = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../scenes/storm.toml");
-    let out = Command::new(env!("CARGO_BIN_EXE_swell-client"))
-        .args(["gpu-check", "--json", "--scene"])
-        .arg(&scene)
-        .env("XDG_RUNTIME_DIR", std::env::temp_dir())
-        .output()
-        .unwrap();
-    assert!(out.status.success(), "gpu-check failed: {}", String::from_utf8_lossy(&out.stderr));
-    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let v = gpu_check("storm");
     let foam = v["foam"].as_array().unwrap();
     let most = foam.iter().map(|f| f["max_energy"].as_f64().unwrap()).fold(0.0, f64::max);
     assert!(most > 0.05, "the storm raised no foam to compare: {v}");
