@@ -53,20 +53,10 @@ fn fetch_foam(b: u32, i: u32) -> f32 {
 
 // Bilinear, periodic foam energy of band `b` at world (x, y).
 fn sample_foam(b: u32, p: vec2<f32>) -> f32 {
-    let g = frame.bands[b].geom;
-    let n = u32(g.y);
-    let u = p / g.x * g.y;
-    let uf = floor(u);
-    let t = u - uf;
-    let base = vec2<i32>(uf);
+    let taps = bilinear_taps(b, p);
     var e = 0.0;
     for (var j = 0u; j < 4u; j++) {
-        let dx = i32(j & 1u);
-        let dy = i32(j >> 1u);
-        let ix = u32((base.x + dx) % i32(n) + i32(n)) % n;
-        let iy = u32((base.y + dy) % i32(n) + i32(n)) % n;
-        let w = select(1.0 - t.x, t.x, dx == 1) * select(1.0 - t.y, t.y, dy == 1);
-        e += w * fetch_foam(b, iy * n + ix);
+        e += taps.weight[j] * fetch_foam(b, taps.index[j]);
     }
     return e;
 }
@@ -90,23 +80,39 @@ struct Sample {
     f3: vec2<f32>,
 }
 
-fn sample_band(b: u32, p: vec2<f32>) -> Sample {
+// The four texels and bilinear weights of world (x, y) on band `b`'s periodic grid.
+struct Taps {
+    index: vec4<u32>,
+    weight: vec4<f32>,
+}
+
+fn bilinear_taps(b: u32, p: vec2<f32>) -> Taps {
     let g = frame.bands[b].geom;
-    let n = u32(g.y);
-    let nf = g.y;
-    let u = p / g.x * nf;
+    let n = i32(g.y);
+    let u = p / g.x * g.y;
     let uf = floor(u);
     let t = u - uf;
     let base = vec2<i32>(uf);
-    var s = Sample(vec2<f32>(0.0), vec2<f32>(0.0), vec2<f32>(0.0), vec2<f32>(0.0));
-    let nn = n * n;
+    var taps: Taps;
     for (var j = 0u; j < 4u; j++) {
         let dx = i32(j & 1u);
         let dy = i32(j >> 1u);
-        let ix = u32((base.x + dx) % i32(n) + i32(n)) % n;
-        let iy = u32((base.y + dy) % i32(n) + i32(n)) % n;
-        let w = select(1.0 - t.x, t.x, dx == 1) * select(1.0 - t.y, t.y, dy == 1);
-        let i = iy * n + ix;
+        let ix = ((base.x + dx) % n + n) % n;
+        let iy = ((base.y + dy) % n + n) % n;
+        taps.index[j] = u32(iy * n + ix);
+        taps.weight[j] = select(1.0 - t.x, t.x, dx == 1) * select(1.0 - t.y, t.y, dy == 1);
+    }
+    return taps;
+}
+
+fn sample_band(b: u32, p: vec2<f32>) -> Sample {
+    let n = u32(frame.bands[b].geom.y);
+    let nn = n * n;
+    let taps = bilinear_taps(b, p);
+    var s = Sample(vec2<f32>(0.0), vec2<f32>(0.0), vec2<f32>(0.0), vec2<f32>(0.0));
+    for (var j = 0u; j < 4u; j++) {
+        let w = taps.weight[j];
+        let i = taps.index[j];
         s.f0 += w * fetch(b, i);
         s.f1 += w * fetch(b, nn + i);
         s.f2 += w * fetch(b, 2u * nn + i);

@@ -257,16 +257,12 @@ impl EwaveSolver {
             *z = Complex64::new(h, p);
         }
         self.fft.forward(&mut self.spec);
-        let half = Complex64::new(0.5, 0.0);
-        let half_i = Complex64::new(0.0, -0.5);
         let ii = Complex64::new(0.0, 1.0);
         for j in 0..n {
             let jn = neg(j, n);
             for i in 0..n {
                 let idx = j * n + i;
-                let z = self.spec[idx];
-                let zm = self.spec[jn * n + neg(i, n)].conj();
-                let (hk, pk) = ((z + zm) * half, (z - zm) * half_i);
+                let (hk, pk) = unpack(&self.spec, idx, jn * n + neg(i, n));
                 let prop = Propagator::new(self.modes.omega[idx], self.modes.a[idx], g, dt);
                 let (h2, p2) = prop.apply(hk, pk);
                 self.spec2[idx] = h2 + ii * p2;
@@ -317,9 +313,7 @@ impl EwaveSolver {
             let jn = neg(j, n);
             for i in 0..n {
                 let idx = j * n + i;
-                let z = self.spec[idx];
-                let zm = self.spec[jn * n + neg(i, n)].conj();
-                let hk = (z + zm) * 0.5;
+                let (hk, _) = unpack(&self.spec, idx, jn * n + neg(i, n));
                 let kx = if self.modes.is_nyquist(i) { 0.0 } else { self.modes.k1[i] };
                 let ky = if self.modes.is_nyquist(j) { 0.0 } else { self.modes.k1[j] };
                 let k = self.modes.k1[i].hypot(self.modes.k1[j]);
@@ -341,4 +335,12 @@ impl EwaveSolver {
             self.disp_y[idx] = self.spec2[idx].im;
         }
     }
+}
+
+/// The spectra `(H(k), Phi(k))` of two real fields packed as one complex transform
+/// `Z = F(h + i phi)`: `H = (Z(k) + conj Z(-k)) / 2`, `Phi = (Z(k) - conj Z(-k)) / 2i`.
+#[inline]
+fn unpack(spec: &[Complex64], idx: usize, idx_neg: usize) -> (Complex64, Complex64) {
+    let (z, zm) = (spec[idx], spec[idx_neg].conj());
+    ((z + zm) * 0.5, (z - zm) * Complex64::new(0.0, -0.5))
 }
