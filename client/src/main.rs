@@ -1,19 +1,24 @@
 //! `swell-client`: the Swell client.
 //!
-//! The wgpu renderer and the window are not built yet (issue #5). What exists:
-//!
-//! `swell-client --headless --connect ADDR:PORT --cert FILE [--duration S] [--json]
-//! [--clock-skew-ms MS] [--resume TOKEN] [--snapshot-log FILE]` joins a server, syncs its
-//! clock, computes the sea on the CPU from the Welcome and checks it against the server's,
-//! interpolates snapshots, and prints a summary (one JSON line a second with `--json`).
-//!
-//! `swell-client probe --scene SCENE --x X --y Y --time T [--bicubic] [--json]` prints the
-//! water height under a world point and the surface there (displacement, slopes, Jacobian)
-//! computed from the scene's parameters alone, as every client and server does.
+//! - `swell-client` alone: an embedded server on the default scene, joined over QUIC, and a
+//!   window on its sea and ships (the README's main command; [`local`]).
+//! - `swell-client --connect ADDR:PORT --cert FILE`: a window on a dedicated server.
+//! - `swell-client --headless --connect ADDR:PORT --cert FILE [--duration S] [--json] ...`:
+//!   joins a server without a window, syncs its clock, checks the CPU sea against the server's,
+//!   interpolates snapshots and prints a summary ([`headless`]).
+//! - `swell-client --offscreen --scene S --time T --width W --height H --out F.png`: one frame
+//!   without a window ([`offscreen`]).
+//! - `swell-client gpu-check --scene S [--json]`: GPU against CPU ([`gpu_check`]).
+//! - `swell-client probe --scene S --x X --y Y --time T [--bicubic] [--json]`: the water height
+//!   under a world point and the surface there, from the scene's parameters alone.
 
 mod gpu;
+mod gpu_check;
 mod headless;
+mod local;
+mod offscreen;
 mod render;
+mod ships;
 mod window;
 
 use std::net::SocketAddr;
@@ -25,7 +30,7 @@ use clap::{Parser, Subcommand};
 use swell_shared::{scene, Filter, HeightMethod, SeaState, WorldTime};
 
 #[derive(Parser, Debug)]
-#[command(name = "swell-client", version, about = "Swell client (CPU sea; the renderer is not built yet)")]
+#[command(name = "swell-client", version, about = "Swell client: the sea on the GPU, ships from a server")]
 struct Cli {
     #[command(subcommand)]
     command: Option<Command>,
@@ -141,7 +146,7 @@ fn main() -> ExitCode {
 fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
         Some(Command::Probe { scene, x, y, time, bicubic, json }) => probe(scene, x, y, time, bicubic, json),
-        Some(Command::GpuCheck { scene, json }) => gpu_check(scene, json),
+        Some(Command::GpuCheck { scene, json }) => gpu_check::run(scene, json),
         None if cli.headless => {
             let connect = cli.connect.context("--headless needs --connect ADDR:PORT")?;
             let cert = cli.cert.context("--headless needs --cert FILE (the server prints its path)")?;
@@ -171,218 +176,22 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             }
             Ok(())
         }
-        None if cli.offscreen => {
-            let scene = cli.scene.context("--offscreen needs --scene SCENE")?;
-            let out = cli.out.context("--offscreen needs --out FILE.png")?;
-            anyhow::ensure!(
-                (1..=8192).contains(&cli.width) && (1..=8192).contains(&cli.height),
-                "--width and --height must be 1 to 8192"
-            );
-            anyhow::ensure!(
-                cli.sun_elevation_deg.is_finite() && cli.sun_elevation_deg.abs() <= 90.0,
-                "--sun-elevation-deg must be within [-90, 90]"
-            );
-            let scene = scene::load(&scene)?;
-            let t = WorldTime::from_secs_f64(cli.time).context("--time must be finite")?;
-            let view = render::View { sun_elevation: cli.sun_elevation_deg.to_radians(), ..Default::default() };
-            let size = (cli.width, cli.height);
-            // The scene's ships where they start, level at their equilibrium draft.
-            let ships: Vec<render::ShipDraw> = scene
-                .ships
-                .iter()
-                .filter_map(|s| {
-                    let c = scene.class_of(s)?;
-                    Some(render::ShipDraw {
-                        position: [s.x_m, s.y_m, -c.equilibrium_draft()],
-                        angles: [s.heading_rad as f32, 0.0, 0.0],
-                        size: [c.length_m as f32, c.beam_m as f32, c.hull_depth() as f32],
-                        color: [0.3, 0.2, 0.12],
-                    })
-                })
-                .collect();
-            let (rgba, adapter, frame_ms) = render::render_offscreen(
-                gpu::Gpu::new()?,
-                &scene.world,
-                &ships,
-                t,
-                &view,
-                size,
-                cli.bench_frames.unwrap_or(0),
-            )?;
-            render::write_png(&out, &rgba, size)?;
-            eprintln!("swell-client: {} ({}x{}) on {adapter}", out.display(), cli.width, cli.height);
-            if let Some(n) = cli.bench_frames {
-                let v = serde_json::json!({ "adapter": adapter, "width": size.0, "height": size.1, "frames": n, "frame_ms": frame_ms, "gpu_pass_ms": null });
-                if cli.json {
-                    println!("{v}");
-                } else {
-                    println!(
-                        "{n} frames at {}x{}: {:.2} ms a frame on {adapter}",
-                        size.0,
-                        size.1,
-                        frame_ms.unwrap_or(f64::NAN)
-                    );
-                }
-            }
-            Ok(())
-        }
+        None if cli.offscreen => offscreen::run(offscreen::OffscreenArgs {
+            scene: cli.scene.context("--offscreen needs --scene SCENE")?,
+            out: cli.out.context("--offscreen needs --out FILE.png")?,
+            time: cli.time,
+            size: (cli.width, cli.height),
+            sun_elevation_deg: cli.sun_elevation_deg,
+            bench_frames: cli.bench_frames,
+            json: cli.json,
+        }),
         None if cli.connect.is_some() => {
             let connect = cli.connect.context("checked")?;
             let cert = cli.cert.context("--connect needs --cert FILE (the server prints its path)")?;
-            windowed(connect, cert, cli.frames, cli.json)
+            local::windowed(connect, cert, cli.frames, cli.json)
         }
-        None => local(cli.frames, cli.json),
+        None => local::run(cli.frames, cli.json),
     }
-}
-
-/// The main job: an embedded server on the default scene, joined over QUIC like any other,
-/// and the window drawing its sea and ships.
-fn local(frames: Option<u64>, json: bool) -> anyhow::Result<()> {
-    const DEFAULT_SCENE: &str = include_str!("../../scenes/open_ocean.toml");
-    let scene = scene::parse(DEFAULT_SCENE, "built-in open_ocean.toml")?;
-    let dir = std::env::temp_dir().join(format!("swell-local-{}", std::process::id()));
-    std::fs::create_dir_all(&dir)?;
-    let (port_file, cert) = (dir.join("port"), dir.join("cert.der"));
-    let opts = swell_server::serve::ServerOptions {
-        scene,
-        bind: "127.0.0.1:0".parse().expect("address"),
-        tick_hz: 10.0,
-        start_time: WorldTime::ZERO,
-        duration: None,
-        json: false,
-        port_file: Some(port_file.clone()),
-        cert_out: Some(cert.clone()),
-        clock: None,
-    };
-    std::thread::spawn(move || {
-        let rt =
-            tokio::runtime::Builder::new_multi_thread().worker_threads(1).enable_all().build().expect("tokio runtime");
-        if let Err(e) = rt.block_on(swell_server::serve::serve(opts)) {
-            eprintln!("swell-client: embedded server: {e:#}");
-        }
-    });
-    let started = std::time::Instant::now();
-    while !(port_file.exists() && cert.exists()) {
-        anyhow::ensure!(started.elapsed().as_secs() < 20, "the embedded server did not start");
-        std::thread::sleep(std::time::Duration::from_millis(20));
-    }
-    std::thread::sleep(std::time::Duration::from_millis(50));
-    let addr = std::fs::read_to_string(&port_file)?.trim().parse()?;
-    let result = windowed(addr, cert, frames, json);
-    let _ = std::fs::remove_dir_all(&dir);
-    result
-}
-
-/// A window on a server: a session thread (the headless client's loop, sharing what it
-/// receives) and the window drawing it.
-fn windowed(connect: SocketAddr, cert: PathBuf, frames: Option<u64>, json: bool) -> anyhow::Result<()> {
-    let live = std::sync::Arc::new(std::sync::Mutex::new(headless::Live::new()));
-    let opts = headless::HeadlessOptions {
-        connect,
-        cert,
-        duration: 1e9,
-        json: false,
-        clock_skew_ms: 0.0,
-        resume: None,
-        interp_delay_ms: 150.0,
-        snapshot_log: None,
-        helm: 0.0,
-        sail: 0.0,
-        hostile: 0,
-        live: Some(live.clone()),
-    };
-    let session = live.clone();
-    std::thread::spawn(move || {
-        let rt = tokio::runtime::Builder::new_current_thread().enable_all().build().expect("tokio runtime");
-        let end = match rt.block_on(headless::run(opts)) {
-            Ok(_) => "session ended".to_string(),
-            Err(e) => format!("{e:#}"),
-        };
-        session.lock().expect("live lock").ended = Some(end);
-    });
-    let started = std::time::Instant::now();
-    let world = loop {
-        {
-            let l = live.lock().expect("live lock");
-            if let Some(w) = &l.world {
-                break w.clone();
-            }
-            if let Some(e) = &l.ended {
-                anyhow::bail!("could not join {connect}: {e}");
-            }
-        }
-        anyhow::ensure!(started.elapsed().as_secs() < 20, "no Welcome from {connect} within 20 s");
-        std::thread::sleep(std::time::Duration::from_millis(20));
-    };
-    let fallback = swell_server::clock::ServerClock::new(WorldTime::ZERO);
-    let (drawn, frame_ms) = window::run(world, Box::new(move || fallback.now()), Some(live), frames)?;
-    if json {
-        println!("{}", serde_json::json!({ "frames": drawn, "frame_ms": frame_ms }));
-    } else {
-        eprintln!("swell-client: {drawn} frames, {frame_ms:.2} ms a frame");
-    }
-    Ok(())
-}
-
-fn gpu_check(scene: PathBuf, json: bool) -> anyhow::Result<()> {
-    let world = scene::load(&scene)?.world;
-    let gpu = gpu::GpuSea::new(gpu::Gpu::new()?, &world)?;
-    let mut rows = Vec::new();
-    let mut worst = 0.0f64;
-    for t_s in [0.0, 1e4, 1e9] {
-        let t = WorldTime::from_secs_f64(t_s).context("finite time")?;
-        let cpu = SeaState::at(world.clone(), t)?;
-        let gpu_fields = gpu.evaluate(t)?;
-        for (band, got) in cpu.bands().iter().zip(&gpu_fields) {
-            let nn = band.spec.n * band.spec.n;
-            let mut err = 0.0f64;
-            for i in 0..nn {
-                let want = band.displacement(i);
-                let have = [got[nn + i][0], got[nn + i][1], got[i][0]];
-                for k in 0..3 {
-                    err = err.max((want[k] as f64 - have[k] as f64).abs());
-                }
-            }
-            worst = worst.max(err);
-            rows.push(serde_json::json!({ "band": band.spec.index, "time_s": t_s, "max_abs_err_m": err }));
-        }
-    }
-    // Foam: 20 steps of 0.1 s from t = 1e4 s on both paths (the GPU's starts from zero too).
-    let (t0, dt, steps) = (WorldTime::from_secs_f64(1e4).context("finite")?, 0.1, 20);
-    let gpu_foam = gpu.foam_steps(t0, dt, steps)?;
-    let mut cpu = SeaState::new(world.clone())?;
-    let mut cpu_foam: Vec<_> = cpu.bands().iter().map(|b| swell_shared::foam::FoamField::new(b.spec.n)).collect();
-    for k in 1..=steps {
-        cpu.update(t0.add_secs(dt * f64::from(k)));
-        for (f, b) in cpu_foam.iter_mut().zip(cpu.bands()) {
-            f.step(b, dt, &gpu.foam_params);
-        }
-    }
-    let foam: Vec<_> = cpu_foam
-        .iter()
-        .zip(&gpu_foam)
-        .enumerate()
-        .map(|(b, (c, g))| {
-            let err = c.energy().iter().zip(g).map(|(a, b)| (a - b).abs()).fold(0.0f32, f32::max);
-            let max = c.energy().iter().copied().fold(0.0f32, f32::max);
-            serde_json::json!({ "band": b, "max_abs_err": err, "max_energy": max })
-        })
-        .collect();
-    let v = serde_json::json!({ "adapter": gpu.adapter(), "results": rows, "max_abs_err_m": worst, "foam": foam });
-    if json {
-        println!("{v}");
-    } else {
-        println!("adapter {}", gpu.adapter());
-        for r in v["results"].as_array().into_iter().flatten() {
-            println!(
-                "band {} t = {:e} s: max |GPU - CPU| displacement {:.3e} m",
-                r["band"],
-                r["time_s"].as_f64().unwrap_or(0.0),
-                r["max_abs_err_m"].as_f64().unwrap_or(f64::NAN)
-            );
-        }
-    }
-    Ok(())
 }
 
 fn probe(scene: PathBuf, x: f64, y: f64, time: f64, bicubic: bool, json: bool) -> anyhow::Result<()> {

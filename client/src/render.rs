@@ -5,68 +5,12 @@
 use bytemuck::{Pod, Zeroable};
 use glam::{Mat4, Vec3};
 use swell_shared::{WorldParams, WorldTime};
-use wgpu::util::DeviceExt;
 
 use crate::gpu::{Gpu, GpuSea};
+use crate::ships::{ShipDraw, ShipLayer};
 
 /// The render shader's source (validated by naga in `cargo test`).
 pub const SEA_RENDER_WGSL: &str = include_str!("../../shaders/sea_render.wgsl");
-/// The ship shader's source.
-pub const SHIPS_WGSL: &str = include_str!("../../shaders/ships.wgsl");
-
-/// A ship to draw: its pose (the keel point under the waterplane centre, and the angles
-/// of `swell_shared::buoyancy::Pose`) and its hull's size.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct ShipDraw {
-    /// Keel position, m.
-    pub position: [f64; 3],
-    /// Heading, pitch (bow up), roll (starboard down), rad.
-    pub angles: [f32; 3],
-    /// Length, beam and hull depth, m.
-    pub size: [f32; 3],
-    /// Linear RGB.
-    pub color: [f32; 3],
-}
-
-/// Most ships drawn in one frame.
-pub const MAX_SHIPS: usize = 256;
-
-#[repr(C)]
-#[derive(Clone, Copy, Pod, Zeroable)]
-struct ShipInstance {
-    model: [[f32; 4]; 4],
-    color: [f32; 4],
-}
-
-/// A hull: a box with a pointed bow, x forward in [-0.5, 0.5], y in [-0.5, 0.5], keel at z = 0,
-/// deck at z = 1, as triangles of (position, normal).
-fn hull_mesh() -> Vec<[f32; 6]> {
-    let p = |x: f32, y: f32, z: f32| [x, y, z];
-    // Deck and keel outlines: stern corners, shoulders, bow point.
-    let outline = [p(-0.5, -0.5, 0.0), p(0.25, -0.5, 0.0), p(0.5, 0.0, 0.0), p(0.25, 0.5, 0.0), p(-0.5, 0.5, 0.0)];
-    let keel_scale = 0.6; // the bottom is narrower than the deck
-    let mut tris = Vec::new();
-    let mut push = |a: [f32; 3], b: [f32; 3], c: [f32; 3]| {
-        let u = Vec3::from(b) - Vec3::from(a);
-        let v = Vec3::from(c) - Vec3::from(a);
-        let n = u.cross(v).normalize_or_zero();
-        for q in [a, b, c] {
-            tris.push([q[0], q[1], q[2], n.x, n.y, n.z]);
-        }
-    };
-    let deck = |q: [f32; 3]| [q[0], q[1], 1.0];
-    let keel = |q: [f32; 3]| [q[0], q[1] * keel_scale, 0.0];
-    for i in 0..outline.len() {
-        let (a, b) = (outline[i], outline[(i + 1) % outline.len()]);
-        push(keel(a), keel(b), deck(b));
-        push(keel(a), deck(b), deck(a));
-    }
-    for i in 1..outline.len() - 1 {
-        push(deck(outline[0]), deck(outline[i + 1]), deck(outline[i]));
-        push(keel(outline[0]), keel(outline[i]), keel(outline[i + 1]));
-    }
-    tris
-}
 
 /// Where the camera is and where the sun is.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -129,22 +73,18 @@ pub const DEPTH: wgpu::TextureFormat = wgpu::TextureFormat::Depth32Float;
 
 /// Draws a world's sea.
 pub struct SeaRenderer {
-    sea: GpuSea,
+    pub(crate) sea: GpuSea,
     frame: wgpu::Buffer,
     inv_view_proj: wgpu::Buffer,
     frame_bind: wgpu::BindGroup,
     band_bind: wgpu::BindGroup,
     sky: wgpu::RenderPipeline,
     sea_pipeline: wgpu::RenderPipeline,
-    ship_pipeline: wgpu::RenderPipeline,
-    hull: wgpu::Buffer,
-    hull_vertices: u32,
-    instances: wgpu::Buffer,
-    ship_count: u32,
+    ships: ShipLayer,
     depth: wgpu::TextureView,
     size: (u32, u32),
     uniform: FrameUniform,
-    last_time: std::cell::Cell<Option<WorldTime>>,
+    pub(crate) last_time: std::cell::Cell<Option<WorldTime>>,
 }
 
 impl std::fmt::Debug for SeaRenderer {
@@ -281,56 +221,7 @@ impl SeaRenderer {
         };
         let sky = pipeline("vs_sky", "fs_sky", false);
         let sea_pipeline = pipeline("vs_sea", "fs_sea", true);
-        let ship_module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
-            label: Some("ships"),
-            source: wgpu::ShaderSource::Wgsl(SHIPS_WGSL.into()),
-        });
-        let ship_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
-            label: Some("ships"),
-            bind_group_layouts: &[Some(&frame_layout)],
-            immediate_size: 0,
-        });
-        let ship_pipeline = device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
-            label: Some("ships"),
-            layout: Some(&ship_layout),
-            vertex: wgpu::VertexState {
-                module: &ship_module,
-                entry_point: Some("vs_ship"),
-                compilation_options: Default::default(),
-                buffers: &[
-                    Some(wgpu::VertexBufferLayout { array_stride: 24, step_mode: wgpu::VertexStepMode::Vertex, attributes: &wgpu::vertex_attr_array![0 => Float32x3, 1 => Float32x3] }),
-                    Some(wgpu::VertexBufferLayout {
-                        array_stride: std::mem::size_of::<ShipInstance>() as u64,
-                        step_mode: wgpu::VertexStepMode::Instance,
-                        attributes: &wgpu::vertex_attr_array![2 => Float32x4, 3 => Float32x4, 4 => Float32x4, 5 => Float32x4, 6 => Float32x4],
-                    }),
-                ],
-            },
-            primitive: wgpu::PrimitiveState::default(),
-            depth_stencil: Some(wgpu::DepthStencilState {
-                format: DEPTH,
-                depth_write_enabled: Some(true),
-                depth_compare: Some(wgpu::CompareFunction::Less),
-                stencil: Default::default(),
-                bias: Default::default(),
-            }),
-            multisample: Default::default(),
-            fragment: Some(wgpu::FragmentState { module: &ship_module, entry_point: Some("fs_ship"), compilation_options: Default::default(), targets: &[Some(format.into())] }),
-            multiview_mask: None,
-            cache: None,
-        });
-        let mesh = hull_mesh();
-        let hull = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
-            label: Some("hull"),
-            contents: bytemuck::cast_slice(&mesh),
-            usage: wgpu::BufferUsages::VERTEX,
-        });
-        let instances = device.create_buffer(&wgpu::BufferDescriptor {
-            label: Some("ships"),
-            size: (MAX_SHIPS * std::mem::size_of::<ShipInstance>()) as u64,
-            usage: wgpu::BufferUsages::VERTEX | wgpu::BufferUsages::COPY_DST,
-            mapped_at_creation: false,
-        });
+        let ships = ShipLayer::new(device, &frame_layout, format, DEPTH);
         let depth = depth_view(device, size);
         let mut uniform = FrameUniform::zeroed();
         for (i, b) in sea.bands.iter().enumerate() {
@@ -347,11 +238,7 @@ impl SeaRenderer {
             band_bind,
             sky,
             sea_pipeline,
-            ship_pipeline,
-            hull,
-            hull_vertices: mesh.len() as u32,
-            instances,
-            ship_count: 0,
+            ships,
             depth,
             size,
             uniform,
@@ -412,24 +299,9 @@ impl SeaRenderer {
         self.queue().write_buffer(&self.inv_view_proj, 0, bytemuck::cast_slice(&vp.inverse().to_cols_array()));
     }
 
-    /// Sets the ships to draw (at most [`MAX_SHIPS`]).
+    /// Sets the ships to draw (at most [`crate::ships::MAX_SHIPS`]).
     pub fn set_ships(&mut self, ships: &[ShipDraw]) {
-        let data: Vec<ShipInstance> = ships
-            .iter()
-            .take(MAX_SHIPS)
-            .map(|s| {
-                let [heading, pitch, roll] = s.angles;
-                let p = Vec3::new(s.position[0] as f32, s.position[1] as f32, s.position[2] as f32);
-                let model = Mat4::from_translation(p)
-                    * Mat4::from_rotation_z(heading)
-                    * Mat4::from_rotation_y(-pitch)
-                    * Mat4::from_rotation_x(roll)
-                    * Mat4::from_scale(Vec3::from(s.size));
-                ShipInstance { model: model.to_cols_array_2d(), color: [s.color[0], s.color[1], s.color[2], 1.0] }
-            })
-            .collect();
-        self.queue().write_buffer(&self.instances, 0, bytemuck::cast_slice(&data));
-        self.ship_count = data.len() as u32;
+        self.ships.set(&self.sea.gpu.queue, ships);
     }
 
     /// Evaluates the sea at `t` and draws it into `target`.
@@ -468,94 +340,9 @@ impl SeaRenderer {
             pass.draw(0..3, 0..1);
             pass.set_pipeline(&self.sea_pipeline);
             pass.draw(0..(RINGS - 1) * (SPOKES - 1) * 6, 0..1);
-            if self.ship_count > 0 {
-                pass.set_pipeline(&self.ship_pipeline);
-                pass.set_vertex_buffer(0, self.hull.slice(..));
-                pass.set_vertex_buffer(1, self.instances.slice(..));
-                pass.draw(0..self.hull_vertices, 0..self.ship_count);
-            }
+            self.ships.draw(&mut pass);
         }
         self.queue().submit([encoder.finish()]);
         Ok(())
     }
-}
-
-/// Renders one frame offscreen and returns it as RGBA8 (sRGB) rows, top to bottom, with the
-/// adapter's name; then, when `bench_frames > 0`, renders that many more frames (each a
-/// sea evaluation and a draw, waited for) and returns their mean wall time in ms.
-pub fn render_offscreen(
-    gpu: Gpu,
-    world: &WorldParams,
-    ships: &[ShipDraw],
-    t: WorldTime,
-    view: &View,
-    (w, h): (u32, u32),
-    bench_frames: u32,
-) -> anyhow::Result<(Vec<u8>, String, Option<f64>)> {
-    let format = wgpu::TextureFormat::Rgba8UnormSrgb;
-    let mut r = SeaRenderer::new(gpu, world, format, (w, h))?;
-    r.update(view);
-    r.set_ships(ships);
-    // Foam has memory: grow it over the 3 s before the frame, in fixed steps, so the frame
-    // is the same every time.
-    for k in (1..=30).rev() {
-        let mut encoder = r.device().create_command_encoder(&Default::default());
-        r.sea.encode(t.add_secs(-0.1 * f64::from(k)), Some(0.1), &mut encoder)?;
-        r.queue().submit([encoder.finish()]);
-    }
-    r.last_time.set(Some(t.add_secs(-0.1)));
-    let texture = r.device().create_texture(&wgpu::TextureDescriptor {
-        label: Some("offscreen"),
-        size: wgpu::Extent3d { width: w, height: h, depth_or_array_layers: 1 },
-        mip_level_count: 1,
-        sample_count: 1,
-        dimension: wgpu::TextureDimension::D2,
-        format,
-        usage: wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC,
-        view_formats: &[],
-    });
-    r.render(t, &texture.create_view(&Default::default()))?;
-    let row = (w * 4).div_ceil(256) * 256;
-    let buffer = r.device().create_buffer(&wgpu::BufferDescriptor {
-        label: Some("offscreen readback"),
-        size: (row * h) as u64,
-        usage: wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::MAP_READ,
-        mapped_at_creation: false,
-    });
-    let mut encoder = r.device().create_command_encoder(&Default::default());
-    encoder.copy_texture_to_buffer(
-        texture.as_image_copy(),
-        wgpu::TexelCopyBufferInfo {
-            buffer: &buffer,
-            layout: wgpu::TexelCopyBufferLayout { offset: 0, bytes_per_row: Some(row), rows_per_image: Some(h) },
-        },
-        wgpu::Extent3d { width: w, height: h, depth_or_array_layers: 1 },
-    );
-    r.queue().submit([encoder.finish()]);
-    let data: Vec<u8> = crate::gpu::read_mapped(r.device(), &buffer)?;
-    let mut rgba = Vec::with_capacity((w * h * 4) as usize);
-    for y in 0..h as usize {
-        rgba.extend_from_slice(&data[y * row as usize..y * row as usize + (w * 4) as usize]);
-    }
-    let mut frame_ms = None;
-    if bench_frames > 0 {
-        let target = texture.create_view(&Default::default());
-        let started = std::time::Instant::now();
-        for i in 0..bench_frames {
-            r.render(t.add_secs(f64::from(i + 1) / 60.0), &target)?;
-            r.device().poll(wgpu::PollType::wait_indefinitely())?;
-        }
-        frame_ms = Some(started.elapsed().as_secs_f64() * 1e3 / f64::from(bench_frames));
-    }
-    Ok((rgba, r.adapter().to_string(), frame_ms))
-}
-
-/// Writes RGBA8 pixels as a PNG.
-pub fn write_png(path: &std::path::Path, rgba: &[u8], (w, h): (u32, u32)) -> anyhow::Result<()> {
-    let file = std::io::BufWriter::new(std::fs::File::create(path)?);
-    let mut enc = png::Encoder::new(file, w, h);
-    enc.set_color(png::ColorType::Rgba);
-    enc.set_depth(png::BitDepth::Eight);
-    enc.write_header()?.write_image_data(rgba)?;
-    Ok(())
 }

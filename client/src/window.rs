@@ -16,7 +16,8 @@ use std::sync::Mutex;
 
 use crate::gpu::Gpu;
 use crate::headless::Live;
-use crate::render::{SeaRenderer, ShipDraw, View};
+use crate::render::{SeaRenderer, View};
+use crate::ships::ShipDraw;
 
 /// Interpolation delay behind the newest snapshot, us.
 const INTERP_DELAY_US: i64 = 150_000;

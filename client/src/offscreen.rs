@@ -1,0 +1,161 @@
+//! Offscreen frames: `swell-client --offscreen --scene S --time T --width W --height H --out F.png
+//! [--bench-frames N --json]` renders one frame without a window, deterministically for the
+//! given parameters and time, and optionally times further frames.
+
+use std::path::PathBuf;
+
+use anyhow::Context;
+use swell_shared::{scene, WorldParams, WorldTime};
+
+use crate::gpu::Gpu;
+use crate::render::{SeaRenderer, View};
+use crate::ships::ShipDraw;
+
+/// What `--offscreen` was given.
+#[derive(Debug)]
+pub struct OffscreenArgs {
+    /// Scene file.
+    pub scene: PathBuf,
+    /// Output PNG.
+    pub out: PathBuf,
+    /// World time, s.
+    pub time: f64,
+    /// Width and height, pixels.
+    pub size: (u32, u32),
+    /// Sun elevation, degrees.
+    pub sun_elevation_deg: f64,
+    /// Frames to time after the first.
+    pub bench_frames: Option<u32>,
+    /// One JSON object on stdout.
+    pub json: bool,
+}
+
+/// Renders the frame `args` describe and writes it.
+pub fn run(args: OffscreenArgs) -> anyhow::Result<()> {
+    let OffscreenArgs { scene, out, time, size, sun_elevation_deg, bench_frames, json } = args;
+    anyhow::ensure!(
+        (1..=8192).contains(&size.0) && (1..=8192).contains(&size.1),
+        "--width and --height must be 1 to 8192, not {}x{}",
+        size.0,
+        size.1
+    );
+    anyhow::ensure!(
+        sun_elevation_deg.is_finite() && sun_elevation_deg.abs() <= 90.0,
+        "--sun-elevation-deg must be within [-90, 90], not {sun_elevation_deg}"
+    );
+    let scene = scene::load(&scene)?;
+    let t = WorldTime::from_secs_f64(time).with_context(|| format!("--time must be finite, not {time}"))?;
+    let view = View { sun_elevation: sun_elevation_deg.to_radians(), ..Default::default() };
+    // The scene's ships where they start, level at their equilibrium draft.
+    let ships: Vec<ShipDraw> = scene
+        .ships
+        .iter()
+        .filter_map(|s| {
+            let c = scene.class_of(s)?;
+            Some(ShipDraw {
+                position: [s.x_m, s.y_m, -c.equilibrium_draft()],
+                angles: [s.heading_rad as f32, 0.0, 0.0],
+                size: [c.length_m as f32, c.beam_m as f32, c.hull_depth() as f32],
+                color: [0.3, 0.2, 0.12],
+            })
+        })
+        .collect();
+    let (rgba, adapter, frame_ms) =
+        render_offscreen(Gpu::new()?, &scene.world, &ships, t, &view, size, bench_frames.unwrap_or(0))?;
+    write_png(&out, &rgba, size)?;
+    eprintln!("swell-client: {} ({}x{}) on {adapter}", out.display(), size.0, size.1);
+    if let Some(n) = bench_frames {
+        let v = serde_json::json!({ "adapter": adapter, "width": size.0, "height": size.1, "frames": n, "frame_ms": frame_ms, "gpu_pass_ms": null });
+        if json {
+            println!("{v}");
+        } else {
+            println!(
+                "{n} frames at {}x{}: {:.2} ms a frame on {adapter}",
+                size.0,
+                size.1,
+                frame_ms.unwrap_or(f64::NAN)
+            );
+        }
+    }
+    Ok(())
+}
+
+/// Renders one frame offscreen and returns it as RGBA8 (sRGB) rows, top to bottom, with the
+/// adapter's name; then, when `bench_frames > 0`, renders that many more frames (each a
+/// sea evaluation and a draw, waited for) and returns their mean wall time in ms.
+pub fn render_offscreen(
+    gpu: Gpu,
+    world: &WorldParams,
+    ships: &[ShipDraw],
+    t: WorldTime,
+    view: &View,
+    (w, h): (u32, u32),
+    bench_frames: u32,
+) -> anyhow::Result<(Vec<u8>, String, Option<f64>)> {
+    let format = wgpu::TextureFormat::Rgba8UnormSrgb;
+    let mut r = SeaRenderer::new(gpu, world, format, (w, h))?;
+    r.update(view);
+    r.set_ships(ships);
+    // Foam has memory: grow it over the 3 s before the frame, in fixed steps, so the frame
+    // is the same every time.
+    for k in (1..=30).rev() {
+        let mut encoder = r.device().create_command_encoder(&Default::default());
+        r.sea.encode(t.add_secs(-0.1 * f64::from(k)), Some(0.1), &mut encoder)?;
+        r.queue().submit([encoder.finish()]);
+    }
+    r.last_time.set(Some(t.add_secs(-0.1)));
+    let texture = r.device().create_texture(&wgpu::TextureDescriptor {
+        label: Some("offscreen"),
+        size: wgpu::Extent3d { width: w, height: h, depth_or_array_layers: 1 },
+        mip_level_count: 1,
+        sample_count: 1,
+        dimension: wgpu::TextureDimension::D2,
+        format,
+        usage: wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC,
+        view_formats: &[],
+    });
+    r.render(t, &texture.create_view(&Default::default()))?;
+    let row = (w * 4).div_ceil(256) * 256;
+    let buffer = r.device().create_buffer(&wgpu::BufferDescriptor {
+        label: Some("offscreen readback"),
+        size: (row * h) as u64,
+        usage: wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::MAP_READ,
+        mapped_at_creation: false,
+    });
+    let mut encoder = r.device().create_command_encoder(&Default::default());
+    encoder.copy_texture_to_buffer(
+        texture.as_image_copy(),
+        wgpu::TexelCopyBufferInfo {
+            buffer: &buffer,
+            layout: wgpu::TexelCopyBufferLayout { offset: 0, bytes_per_row: Some(row), rows_per_image: Some(h) },
+        },
+        wgpu::Extent3d { width: w, height: h, depth_or_array_layers: 1 },
+    );
+    r.queue().submit([encoder.finish()]);
+    let data: Vec<u8> = crate::gpu::read_mapped(r.device(), &buffer)?;
+    let mut rgba = Vec::with_capacity((w * h * 4) as usize);
+    for y in 0..h as usize {
+        rgba.extend_from_slice(&data[y * row as usize..y * row as usize + (w * 4) as usize]);
+    }
+    let mut frame_ms = None;
+    if bench_frames > 0 {
+        let target = texture.create_view(&Default::default());
+        let started = std::time::Instant::now();
+        for i in 0..bench_frames {
+            r.render(t.add_secs(f64::from(i + 1) / 60.0), &target)?;
+            r.device().poll(wgpu::PollType::wait_indefinitely())?;
+        }
+        frame_ms = Some(started.elapsed().as_secs_f64() * 1e3 / f64::from(bench_frames));
+    }
+    Ok((rgba, r.adapter().to_string(), frame_ms))
+}
+
+/// Writes RGBA8 pixels as a PNG.
+pub fn write_png(path: &std::path::Path, rgba: &[u8], (w, h): (u32, u32)) -> anyhow::Result<()> {
+    let file = std::io::BufWriter::new(std::fs::File::create(path)?);
+    let mut enc = png::Encoder::new(file, w, h);
+    enc.set_color(png::ColorType::Rgba);
+    enc.set_depth(png::BitDepth::Eight);
+    enc.write_header()?.write_image_data(rgba)?;
+    Ok(())
+}
