@@ -373,3 +373,131 @@ fn fs_sky(in: SkyOut) -> @location(0) vec4<f32> {
     let dir = normalize(far.xyz / far.w - frame.camera.xyz);
     return vec4<f32>(tonemap(sky(dir)), 1.0);
 }
+
+// ---------------------------------------------------------------------------------------
+// Wave-top spray: particles born only on whitecaps (foam energy high and the surface
+// folding, J below the foam threshold) within the view, thrown up and downwind, falling back
+// under gravity and drag. One compute pass steps them; one instanced draw shows them as
+// soft discs. They are eye candy: nothing else reads them, so they need not agree between
+// clients (their spawn points do, being a function of the sea).
+
+struct Particle {
+    pos: vec4<f32>, // xyz, w = life left (s); dead when <= 0
+    vel: vec4<f32>, // xyz, w = radius (m)
+}
+
+struct SprayParams {
+    wind: vec4<f32>,   // xy: direction the wind blows towards, z: speed (m/s), w: dt (s)
+    spawn: vec4<f32>,  // x: foam energy needed, y: Jacobian below which it breaks, z: radius of view (m), w: chance a dead particle tries
+    counts: vec4<u32>, // x: particles, y: frame number
+    proj: vec4<f32>,   // xy: the projection's x and y scale (1 / tan of the half angles)
+}
+
+@group(2) @binding(0) var<storage, read_write> spray_rw: array<Particle>;
+@group(2) @binding(1) var<uniform> spray: SprayParams;
+@group(3) @binding(0) var<storage, read> spray_ro: array<Particle>;
+@group(3) @binding(1) var<uniform> spray_view: SprayParams;
+
+// PCG-style integer hash to [0, 1).
+fn hash01(x: u32) -> f32 {
+    var h = x * 747796405u + 2891336453u;
+    h = ((h >> ((h >> 28u) + 4u)) ^ h) * 277803737u;
+    h = (h >> 22u) ^ h;
+    return f32(h) / 4294967296.0;
+}
+
+// The surface over world (x, y): displacement, foam energy and Jacobian, summed over bands.
+struct Surface {
+    d: vec3<f32>,
+    foam: f32,
+    jac: f32,
+}
+
+fn surface_at(xy: vec2<f32>, dist: f32) -> Surface {
+    var d = vec3<f32>(0.0);
+    var j = vec3<f32>(0.0); // Jxx, Jyy, Jxy
+    var foam = 0.0;
+    for (var b = 0u; b < 4u; b++) {
+        let w = fade(b, dist);
+        if w > 0.0 {
+            let s = sample_band(b, xy);
+            d += w * vec3<f32>(s.f1.x, s.f1.y, s.f0.x);
+            j += w * vec3<f32>(s.f2.y, s.f3.x, s.f3.y);
+            foam += w * sample_foam(b, xy);
+        }
+    }
+    return Surface(d, foam, (1.0 + j.x) * (1.0 + j.y) - j.z * j.z);
+}
+
+@compute @workgroup_size(64)
+fn cs_sprays(@builtin(global_invocation_id) id: vec3<u32>) {
+    let i = id.x;
+    if i >= spray.counts.x {
+        return;
+    }
+    let dt = spray.wind.w;
+    var p = spray_rw[i];
+    if p.pos.w > 0.0 {
+        p.vel = vec4<f32>(p.vel.xyz + (vec3<f32>(0.0, 0.0, -9.81) - 1.2 * p.vel.xyz) * dt, p.vel.w);
+        p.pos = vec4<f32>(p.pos.xyz + p.vel.xyz * dt, p.pos.w - dt);
+        spray_rw[i] = p;
+        return;
+    }
+    let seed = i * 9781u + spray.counts.y * 6271u;
+    if hash01(seed) > spray.spawn.w {
+        return;
+    }
+    // A candidate point in the view wedge, denser near the camera.
+    let r = 8.0 + spray.spawn.z * hash01(seed + 1u) * hash01(seed + 2u);
+    let a = frame.grid.x + frame.grid.y * (2.0 * hash01(seed + 3u) - 1.0);
+    let xy = frame.camera.xy + r * vec2<f32>(cos(a), sin(a));
+    let s = surface_at(xy, r);
+    if s.foam < spray.spawn.x || s.jac > spray.spawn.y {
+        return; // not a whitecap
+    }
+    let gust = 0.3 * spray.wind.z * (0.5 + hash01(seed + 4u));
+    let side = 2.0 * vec2<f32>(hash01(seed + 5u) - 0.5, hash01(seed + 6u) - 0.5);
+    let up = 1.5 + 3.0 * hash01(seed + 7u) * clamp(s.foam, 0.0, 1.0);
+    p.pos = vec4<f32>(xy + s.d.xy, s.d.z + 0.2, 0.6 + 1.2 * hash01(seed + 8u));
+    p.vel = vec4<f32>(spray.wind.xy * gust + side, up, 0.4 + 1.0 * hash01(seed + 9u));
+    spray_rw[i] = p;
+}
+
+struct SprayOut {
+    @builtin(position) clip: vec4<f32>,
+    @location(0) uv: vec2<f32>,
+    @location(1) alpha: f32,
+    @location(2) dist: f32,
+}
+
+@vertex
+fn vs_spray(@builtin(vertex_index) vi: u32, @builtin(instance_index) ii: u32) -> SprayOut {
+    let p = spray_ro[ii];
+    let corner = array<vec2<f32>, 6>(vec2<f32>(-1.0, -1.0), vec2<f32>(1.0, -1.0), vec2<f32>(-1.0, 1.0), vec2<f32>(-1.0, 1.0), vec2<f32>(1.0, -1.0), vec2<f32>(1.0, 1.0))[vi];
+    var out: SprayOut;
+    out.uv = corner;
+    if p.pos.w <= 0.0 {
+        out.clip = vec4<f32>(2.0, 2.0, 2.0, 1.0); // dead: outside the clip volume
+        out.alpha = 0.0;
+        out.dist = 0.0;
+        return out;
+    }
+    // A disc facing the camera: offset in clip space by the radius at that depth.
+    let c = frame.view_proj * vec4<f32>(p.pos.xyz, 1.0);
+    out.clip = vec4<f32>(c.xy + corner * p.vel.w * spray_view.proj.xy, c.z, c.w);
+    out.alpha = clamp(p.pos.w * 1.5, 0.0, 1.0);
+    out.dist = length(p.pos.xyz - frame.camera.xyz);
+    return out;
+}
+
+@fragment
+fn fs_spray(in: SprayOut) -> @location(0) vec4<f32> {
+    let r2 = dot(in.uv, in.uv);
+    if r2 > 1.0 {
+        discard;
+    }
+    let l = frame.sun_dir.xyz;
+    let lit = frame.foam_color.rgb * (0.45 + 0.55 * max(l.z, 0.0)) * frame.sun_dir.w;
+    let a = in.alpha * (1.0 - r2) * 0.7 * (1.0 - smoothstep(300.0, 900.0, in.dist));
+    return vec4<f32>(tonemap(lit), a);
+}

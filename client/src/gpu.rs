@@ -15,7 +15,7 @@ use wgpu::util::DeviceExt;
 pub const SEA_CASCADE_WGSL: &str = include_str!("../../shaders/sea_cascade.wgsl");
 
 /// A device to compute on.
-#[derive(Debug)]
+#[derive(Debug, Clone)]
 pub struct Gpu {
     /// The adapter's name and backend, for reports.
     pub adapter: String,
@@ -38,7 +38,16 @@ impl Gpu {
         let adapter = pollster::block_on(instance.request_adapter(&options))
             .context("no GPU adapter (install a Vulkan driver; mesa-vulkan-drivers gives lavapipe)")?;
         let info = adapter.get_info();
-        let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor::default()))?;
+        // Timestamp queries where the adapter has them, for the per-pass GPU times.
+        let required_features = adapter.features() & wgpu::Features::TIMESTAMP_QUERY;
+        // The spray step reads eight band buffers and writes its particles: nine storage
+        // buffers in one stage where the adapter allows (WebGPU's default is eight).
+        let required_limits = wgpu::Limits {
+            max_storage_buffers_per_shader_stage: adapter.limits().max_storage_buffers_per_shader_stage.min(16),
+            ..Default::default()
+        };
+        let descriptor = wgpu::DeviceDescriptor { required_features, required_limits, ..Default::default() };
+        let (device, queue) = pollster::block_on(adapter.request_device(&descriptor))?;
         Ok(Gpu { adapter: format!("{} ({:?})", info.name, info.backend), device, queue })
     }
 }
@@ -283,9 +292,23 @@ impl GpuSea {
     ///
     /// Times before the epoch or past 2^32 s are refused: the GPU's seconds are a `u32`.
     pub fn encode(&self, t: WorldTime, foam_dt: Option<f64>, encoder: &mut wgpu::CommandEncoder) -> anyhow::Result<()> {
+        self.encode_timed(t, foam_dt, encoder, None, None)
+    }
+
+    /// [`GpuSea::encode`], with the first band's pass starting and the last band's pass
+    /// ending the timer's `span` (when given).
+    pub fn encode_timed(
+        &self,
+        t: WorldTime,
+        foam_dt: Option<f64>,
+        encoder: &mut wgpu::CommandEncoder,
+        timer: Option<&crate::timing::PassTimer>,
+        span: Option<crate::timing::Span>,
+    ) -> anyhow::Result<()> {
         let (s, u) = t.split();
         anyhow::ensure!((0..1 << 32).contains(&s), "world time {s} s is outside the GPU's range [0, 2^32) s");
-        for b in &self.bands {
+        let last = self.bands.len().saturating_sub(1);
+        for (i, b) in self.bands.iter().enumerate() {
             let n = b.spec.n as u32;
             let p = Params {
                 n,
@@ -304,8 +327,9 @@ impl GpuSea {
                 pad: 0.0,
             };
             self.gpu.queue.write_buffer(&b.params, 0, bytemuck::bytes_of(&p));
-            let mut pass = encoder
-                .begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("cascade"), timestamp_writes: None });
+            let timestamp_writes = timer.and_then(|tm| tm.compute_writes(span, i == 0, i == last));
+            let mut pass =
+                encoder.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("cascade"), timestamp_writes });
             pass.set_bind_group(0, &b.bind, &[]);
             pass.set_pipeline(&self.evolve);
             pass.dispatch_workgroups(n.div_ceil(8), n.div_ceil(8), 1);

@@ -14,7 +14,7 @@ use swell_shared::net::clock::{ClockSample, ClockSync};
 use swell_shared::net::codec;
 use swell_shared::net::interp::{lerp, InterpBuffer};
 use swell_shared::net::protocol::{
-    ClientHello, ClientMessage, ClockPing, Event, Input, ServerMessage, Snapshot, PROTOCOL_VERSION,
+    ClientHello, ClientMessage, ClockPing, Event, Fire, Input, ServerMessage, Snapshot, Welcome, PROTOCOL_VERSION,
 };
 use swell_shared::net::validate::decode_checked;
 use swell_shared::surface::WaterSurface;
@@ -46,16 +46,38 @@ pub struct HeadlessOptions {
     /// Test aid: also send this many hostile datagrams a tick (random bytes, truncated
     /// messages, NaN inputs), to prove the server shrugs them off.
     pub hostile: u32,
+    /// Fire at this point once a second (tests and demos).
+    pub fire_at: Option<[f64; 2]>,
+    /// Send this world as an edit one second after joining (a scene file's world).
+    pub edit_world: Option<swell_shared::WorldParams>,
     /// Shared with a window: the session publishes the world, the clock offset and the
     /// snapshots here, and takes the helm and sail from it.
     pub live: Option<std::sync::Arc<std::sync::Mutex<Live>>>,
 }
 
+/// Explosions kept for a window that has not taken them yet.
+const MAX_PENDING_EXPLOSIONS: usize = 256;
+
+/// A ship's hull size when its class is not known: a mid-sized ship.
+pub const DEFAULT_HULL: [f32; 3] = [32.0, 8.5, 6.4];
+
 /// What a running session shares with the window that draws it.
 #[derive(Debug)]
 pub struct Live {
-    /// The world from the Welcome (None until it arrives).
+    /// The world from the Welcome (None until it arrives), replaced by world edits.
     pub world: Option<swell_shared::WorldParams>,
+    /// Counts the worlds received: the window rebuilds its sea when this changes.
+    pub world_version: u64,
+    /// Whether the server takes world edits.
+    pub world_edits: bool,
+    /// Length, beam and depth of each ship, m, from its class.
+    pub hulls: std::collections::HashMap<u32, [f32; 3]>,
+    /// Explosions received and not yet taken by the window.
+    pub explosions: Vec<Event>,
+    /// Reliable requests (shots, world edits) for the session to send.
+    pub requests: Vec<ClientMessage>,
+    /// Round-trip time of the newest clock exchange, ms.
+    pub rtt_ms: Option<f64>,
     /// The ship this client steers.
     pub ship: u32,
     /// Server time minus local time, us, as the clock sync serves it (None until a pong).
@@ -75,6 +97,12 @@ impl Live {
     pub fn new() -> Self {
         Live {
             world: None,
+            world_version: 0,
+            world_edits: false,
+            hulls: Default::default(),
+            explosions: Vec::new(),
+            requests: Vec::new(),
+            rtt_ms: None,
             ship: 0,
             offset_us: None,
             buffer: InterpBuffer::new(100_000),
@@ -115,12 +143,50 @@ impl LocalClock {
 struct Stats {
     received: u64,
     ticks: BTreeMap<u64, ()>,
+    /// Largest disagreement of the snapshots too old to be affected by a world edit.
     sea_disagreement_m: f64,
     sea_checks: u64,
+    /// The newest snapshots' times and ships, with their disagreement: a world edit's event
+    /// (reliable stream) can arrive after snapshots of the edited world (datagrams), which
+    /// are then checked again against the new sea.
+    recent: std::collections::VecDeque<Checked>,
     interp_err_m: f64,
     interp_checks: u64,
     rtt_ms: Vec<f64>,
     decode_errors: u64,
+    explosions: u64,
+    world_changes: u64,
+    requests_sent: u64,
+}
+
+/// A snapshot's time, its ships' (x, y, server sea height), and their largest disagreement
+/// with this client's sea.
+type Checked = (i64, Vec<(f64, f64, f64)>, f64);
+
+/// The client's seas: the Welcome's, then one per world edit, each from its start time on,
+/// so a snapshot is checked against the sea the server had at its tick.
+#[derive(Debug)]
+struct Seas {
+    seas: Vec<(i64, SeaState)>,
+}
+
+impl Seas {
+    fn at(&mut self, t_us: i64) -> &mut SeaState {
+        let i = self.seas.iter().rposition(|(from, _)| *from <= t_us).unwrap_or(0);
+        &mut self.seas[i].1
+    }
+
+    fn change(&mut self, from_us: i64, sea: SeaState) {
+        self.seas.push((from_us, sea));
+        if self.seas.len() > 3 {
+            self.seas.remove(0); // snapshots older than two edits ago are long gone
+        }
+    }
+}
+
+/// Hull sizes by class name, from the Welcome.
+fn class_sizes(w: &Welcome) -> std::collections::HashMap<String, [f32; 3]> {
+    w.ship_classes.iter().map(|c| (c.name.clone(), [c.length_m, c.beam_m, c.depth_m])).collect()
 }
 
 /// Runs the headless client; returns the summary object.
@@ -147,13 +213,24 @@ pub async fn run(opts: HeadlessOptions) -> anyhow::Result<serde_json::Value> {
         other => anyhow::bail!("expected Welcome, got {other:?}"),
     };
     let world = scene::world_from_toml(&welcome.world_toml, "Welcome.world_toml")?;
+    let sizes = class_sizes(&welcome);
     if let Some(live) = &opts.live {
         let mut l = live.lock().expect("live lock");
         l.world = Some(world.clone());
+        l.world_version += 1;
+        l.world_edits = welcome.world_edits;
         l.ship = welcome.your_ship;
         l.buffer = InterpBuffer::new((1e6 / welcome.server_tick_hz).round() as i64);
+        for s in &welcome.ships {
+            l.hulls.insert(s.id, sizes.get(&s.class).copied().unwrap_or(DEFAULT_HULL));
+        }
     }
-    let mut sea = SeaState::new(world)?;
+    let mut seas = Seas { seas: vec![(i64::MIN, SeaState::new(world)?)] };
+    let mut pending: Vec<ClientMessage> = opts
+        .edit_world
+        .iter()
+        .map(|w| -> anyhow::Result<_> { Ok(ClientMessage::EditWorld { world_toml: scene::world_to_toml(w)? }) })
+        .collect::<anyhow::Result<_>>()?;
     let true_offset_ms = opts.clock_skew_ms;
     let mut sync = ClockSync::new();
     let mut stats = Stats::default();
@@ -189,6 +266,19 @@ pub async fn run(opts: HeadlessOptions) -> anyhow::Result<serde_json::Value> {
             _ = tokio::time::sleep_until(end.into()) => break,
             _ = ping.tick() => {
                 seq = seq.wrapping_add(1);
+                // Reliable requests: the window's, and the scripted shot and edit.
+                if let Some(live) = &opts.live {
+                    pending.append(&mut live.lock().expect("live lock").requests);
+                }
+                if let Some(target) = opts.fire_at.filter(|_| seq % 10 == 0) {
+                    pending.push(ClientMessage::Fire(Fire { seq: seq / 10, target }));
+                }
+                if started.elapsed() > Duration::from_secs(1) {
+                    for m in pending.drain(..) {
+                        frame::write(&mut send, &m).await?;
+                        stats.requests_sent += 1;
+                    }
+                }
                 let (helm, sail) = opts.live.as_ref().map_or((opts.helm, opts.sail), |l| l.lock().expect("live lock").input);
                 let msgs = [
                     ClientMessage::Ping(ClockPing { client_send_us: clock.now_us(), seq }),
@@ -218,6 +308,34 @@ pub async fn run(opts: HeadlessOptions) -> anyhow::Result<serde_json::Value> {
             }
             ev = events.recv() => match ev {
                 Some(ServerMessage::Event(Event::ServerShutdown { reason })) => { shutdown = Some(reason); break; }
+                Some(ServerMessage::Event(Event::WorldChanged { time_us, world_toml })) => {
+                    let world = scene::world_from_toml(&world_toml, "WorldChanged.world_toml")?;
+                    stats.world_changes += 1;
+                    seas.change(time_us, SeaState::new(world.clone())?);
+                    for (t, points, err) in stats.recent.iter_mut().filter(|(t, ..)| *t >= time_us) {
+                        *err = sea_check(&mut seas, *t, points);
+                    }
+                    if let Some(live) = &opts.live {
+                        let mut l = live.lock().expect("live lock");
+                        l.world = Some(world);
+                        l.world_version += 1;
+                    }
+                }
+                Some(ServerMessage::Event(ev @ Event::Explosion { .. })) => {
+                    stats.explosions += 1;
+                    if let Some(live) = &opts.live {
+                        let mut l = live.lock().expect("live lock");
+                        if l.explosions.len() >= MAX_PENDING_EXPLOSIONS {
+                            l.explosions.remove(0); // a window that is not taking them keeps the newest
+                        }
+                        l.explosions.push(ev);
+                    }
+                }
+                Some(ServerMessage::Event(Event::ShipSpawned { id, class })) => {
+                    if let Some(live) = &opts.live {
+                        live.lock().expect("live lock").hulls.insert(id, sizes.get(&class).copied().unwrap_or(DEFAULT_HULL));
+                    }
+                }
                 Some(_) => {}
                 None => break,
             },
@@ -238,7 +356,9 @@ pub async fn run(opts: HeadlessOptions) -> anyhow::Result<serde_json::Value> {
                             stats.rtt_ms.push(s.delay_us as f64 / 1e3);
                             let _ = sync.add_sample(s);
                             if let Some(live) = &opts.live {
-                                live.lock().expect("live lock").offset_us = sync.server_time(t3).map(|st| st - t3);
+                                let mut l = live.lock().expect("live lock");
+                                l.offset_us = sync.server_time(t3).map(|st| st - t3);
+                                l.rtt_ms = Some(s.delay_us as f64 / 1e3);
                             }
                         }
                     }
@@ -248,7 +368,7 @@ pub async fn run(opts: HeadlessOptions) -> anyhow::Result<serde_json::Value> {
                             l.ids = s.ships.iter().map(|x| x.id).collect();
                             l.buffer.push(s.clone());
                         }
-                        on_snapshot(s, &mut sea, &mut history, &mut stats, log.as_mut())?
+                        on_snapshot(s, &mut seas, &mut history, &mut stats, log.as_mut())?
                     }
                     Ok(_) => {}
                     Err(_) => stats.decode_errors += 1,
@@ -274,11 +394,14 @@ pub async fn run(opts: HeadlessOptions) -> anyhow::Result<serde_json::Value> {
             "rtt_min_ms": stats.rtt_ms.first(),
             "snapshots_received": stats.received,
             "snapshots_lost": span.saturating_sub(stats.ticks.len() as u64),
-            "sea_height_disagreement_m": stats.sea_disagreement_m,
+            "sea_height_disagreement_m": stats.recent.iter().fold(stats.sea_disagreement_m, |m, r| m.max(r.2)),
             "sea_height_checks": stats.sea_checks,
             "interp_pose_err_m": stats.interp_err_m,
             "interp_checks": stats.interp_checks,
             "decode_errors": stats.decode_errors,
+            "explosions_received": stats.explosions,
+            "world_changes_received": stats.world_changes,
+            "requests_sent": stats.requests_sent,
             "server_shutdown": shutdown,
         }
     }))
@@ -296,7 +419,7 @@ struct History {
 /// interpolation would have shown had the previous one been lost.
 fn on_snapshot(
     mut s: Snapshot,
-    sea: &mut SeaState,
+    seas: &mut Seas,
     history: &mut History,
     stats: &mut Stats,
     log: Option<&mut std::fs::File>,
@@ -311,11 +434,13 @@ fn on_snapshot(
         let canonical = codec::encode(&s)?;
         writeln!(f, "{} {}", s.tick, tls::fingerprint(&canonical))?;
     }
-    sea.update(WorldTime::from_micros(s.server_time_us));
-    for ship in &s.ships {
-        let own = sea.water_height(ship.position[0], ship.position[1]);
-        stats.sea_disagreement_m = stats.sea_disagreement_m.max((own - ship.sea_height_m).abs());
-        stats.sea_checks += 1;
+    let points: Vec<_> = s.ships.iter().map(|x| (x.position[0], x.position[1], x.sea_height_m)).collect();
+    let err = sea_check(seas, s.server_time_us, &points);
+    stats.sea_checks += points.len() as u64;
+    stats.recent.push_back((s.server_time_us, points, err));
+    if stats.recent.len() > RECHECK_SNAPSHOTS {
+        let (_, _, old) = stats.recent.pop_front().expect("non-empty");
+        stats.sea_disagreement_m = stats.sea_disagreement_m.max(old);
     }
     // The previous snapshot, interpolated from its neighbours alone.
     if let [a, m] = &history.last_two[..] {
@@ -338,6 +463,17 @@ fn on_snapshot(
     }
     history.buffer.push(s);
     Ok(())
+}
+
+/// Snapshots kept for a re-check when a world edit arrives late (2 s at 10 Hz).
+const RECHECK_SNAPSHOTS: usize = 20;
+
+/// The largest difference between the server's sea heights at `points` (x, y, height) and
+/// this client's sea at `t_us`.
+fn sea_check(seas: &mut Seas, t_us: i64, points: &[(f64, f64, f64)]) -> f64 {
+    let sea = seas.at(t_us);
+    sea.update(WorldTime::from_micros(t_us));
+    points.iter().map(|&(x, y, h)| (sea.water_height(x, y) - h).abs()).fold(0.0, f64::max)
 }
 
 /// A hostile datagram: an input with NaN or huge values, a truncated message, or noise.

@@ -27,6 +27,7 @@ pub fn run(frames: Option<u64>, json: bool) -> anyhow::Result<()> {
         port_file: Some(port_file.clone()),
         cert_out: Some(cert.clone()),
         clock: None,
+        allow_world_edits: true,
     };
     std::thread::spawn(move || {
         let rt =
@@ -63,6 +64,8 @@ pub fn windowed(connect: SocketAddr, cert: PathBuf, frames: Option<u64>, json: b
         helm: 0.0,
         sail: 0.0,
         hostile: 0,
+        fire_at: None,
+        edit_world: None,
         live: Some(live.clone()),
     };
     let session = live.clone();

@@ -17,8 +17,11 @@ mod gpu_check;
 mod headless;
 mod local;
 mod offscreen;
+mod panel;
 mod render;
 mod ships;
+mod sprays;
+mod timing;
 mod window;
 
 use std::net::SocketAddr;
@@ -94,6 +97,13 @@ struct Cli {
     /// Sail to send, 0 to 1.
     #[arg(long, default_value_t = 0.8)]
     sail: f32,
+    /// With --headless: fire at this point (`X,Y`, m) once a second.
+    #[arg(long, value_parser = parse_point, allow_hyphen_values = true)]
+    fire_at: Option<[f64; 2]>,
+    /// With --headless: after a second, ask the server to change the world to this scene's
+    /// (same seed; the server must take world edits).
+    #[arg(long)]
+    edit_world: Option<PathBuf>,
     /// Test aid: hostile datagrams to send each tick alongside the real ones.
     #[arg(long, default_value_t = 0, hide = true)]
     hostile: u32,
@@ -165,6 +175,8 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 helm: cli.helm,
                 sail: cli.sail,
                 hostile: cli.hostile.min(100),
+                fire_at: cli.fire_at,
+                edit_world: cli.edit_world.as_deref().map(scene::load).transpose()?.map(|s| s.world),
                 live: None,
             };
             let rt = tokio::runtime::Builder::new_current_thread().enable_all().build()?;
@@ -191,6 +203,16 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             local::windowed(connect, cert, cli.frames, cli.json)
         }
         None => local::run(cli.frames, cli.json),
+    }
+}
+
+/// `X,Y` in metres, both finite.
+fn parse_point(s: &str) -> Result<[f64; 2], String> {
+    let (x, y) = s.split_once(',').ok_or_else(|| format!("{s:?}: expected X,Y"))?;
+    let p = |v: &str| v.trim().parse::<f64>().ok().filter(|v| v.is_finite());
+    match (p(x), p(y)) {
+        (Some(x), Some(y)) => Ok([x, y]),
+        _ => Err(format!("{s:?}: expected two finite numbers X,Y")),
     }
 }
 

@@ -60,12 +60,21 @@ pub fn run(args: OffscreenArgs) -> anyhow::Result<()> {
             })
         })
         .collect();
-    let (rgba, adapter, frame_ms) =
-        render_offscreen(Gpu::new()?, &scene.world, &ships, t, &view, size, bench_frames.unwrap_or(0))?;
-    write_png(&out, &rgba, size)?;
+    let frame = render_offscreen(Gpu::new()?, &scene.world, &ships, t, &view, size, bench_frames.unwrap_or(0))?;
+    let (adapter, frame_ms) = (&frame.adapter, frame.frame_ms);
+    write_png(&out, &frame.rgba, size)?;
     eprintln!("swell-client: {} ({}x{}) on {adapter}", out.display(), size.0, size.1);
     if let Some(n) = bench_frames {
-        let v = serde_json::json!({ "adapter": adapter, "width": size.0, "height": size.1, "frames": n, "frame_ms": frame_ms, "gpu_pass_ms": null });
+        // Per-pass GPU times where the adapter has timestamp queries; null where it has not.
+        let passes = frame
+            .pass_ms
+            .as_ref()
+            .map(|p| p.iter().map(|(k, v)| (k.to_string(), serde_json::json!(v))).collect::<serde_json::Map<_, _>>());
+        let v = serde_json::json!({
+            "adapter": adapter, "width": size.0, "height": size.1, "frames": n, "frame_ms": frame_ms,
+            "gpu_pass_ms": passes, "timestamp_queries": frame.pass_ms.is_some(),
+            "spray_particles": frame.spray_particles, "spray_steps": frame.spray_steps,
+        });
         if json {
             println!("{v}");
         } else {
@@ -80,9 +89,27 @@ pub fn run(args: OffscreenArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// Renders one frame offscreen and returns it as RGBA8 (sRGB) rows, top to bottom, with the
-/// adapter's name; then, when `bench_frames > 0`, renders that many more frames (each a
-/// sea evaluation and a draw, waited for) and returns their mean wall time in ms.
+/// An offscreen frame and what timing it measured.
+#[derive(Debug)]
+pub struct OffscreenFrame {
+    /// RGBA8 (sRGB) rows, top to bottom.
+    pub rgba: Vec<u8>,
+    /// The adapter's description.
+    pub adapter: String,
+    /// Mean wall time of the bench frames, ms.
+    pub frame_ms: Option<f64>,
+    /// Mean GPU time per timed span over the bench frames, ms (None without timestamp
+    /// queries or bench frames).
+    pub pass_ms: Option<Vec<(&'static str, f64)>>,
+    /// Spray particles alive in the frame.
+    pub spray_particles: u32,
+    /// Spray steps run (the foam pre-roll's and the frame's).
+    pub spray_steps: u64,
+}
+
+/// Renders one frame offscreen; then, when `bench_frames > 0`, renders that many more frames
+/// (each a sea evaluation and a draw, waited for) and measures their mean wall time and,
+/// where timestamp queries exist, their mean GPU time per pass.
 pub fn render_offscreen(
     gpu: Gpu,
     world: &WorldParams,
@@ -91,19 +118,20 @@ pub fn render_offscreen(
     view: &View,
     (w, h): (u32, u32),
     bench_frames: u32,
-) -> anyhow::Result<(Vec<u8>, String, Option<f64>)> {
+) -> anyhow::Result<OffscreenFrame> {
     let format = wgpu::TextureFormat::Rgba8UnormSrgb;
     let mut r = SeaRenderer::new(gpu, world, format, (w, h))?;
     r.update(view);
     r.set_ships(ships);
-    // Foam has memory: grow it over the 3 s before the frame, in fixed steps, so the frame
-    // is the same every time.
+    // Foam has memory: grow it over the 3 s before the frame (or since the epoch, when
+    // nearer), in fixed steps, so the frame is the same every time.
     for k in (1..=30).rev() {
-        let mut encoder = r.device().create_command_encoder(&Default::default());
-        r.sea.encode(t.add_secs(-0.1 * f64::from(k)), Some(0.1), &mut encoder)?;
-        r.queue().submit([encoder.finish()]);
+        let tk = t.add_secs(-0.1 * f64::from(k));
+        if tk.as_micros() < 0 {
+            continue;
+        }
+        r.advance(tk)?;
     }
-    r.last_time.set(Some(t.add_secs(-0.1)));
     let texture = r.device().create_texture(&wgpu::TextureDescriptor {
         label: Some("offscreen"),
         size: wgpu::Extent3d { width: w, height: h, depth_or_array_layers: 1 },
@@ -115,6 +143,7 @@ pub fn render_offscreen(
         view_formats: &[],
     });
     r.render(t, &texture.create_view(&Default::default()))?;
+    let spray_particles = r.spray_alive()?;
     let row = (w * 4).div_ceil(256) * 256;
     let buffer = r.device().create_buffer(&wgpu::BufferDescriptor {
         label: Some("offscreen readback"),
@@ -137,17 +166,30 @@ pub fn render_offscreen(
     for y in 0..h as usize {
         rgba.extend_from_slice(&data[y * row as usize..y * row as usize + (w * 4) as usize]);
     }
-    let mut frame_ms = None;
+    let (mut frame_ms, mut pass_ms) = (None, None);
     if bench_frames > 0 {
         let target = texture.create_view(&Default::default());
+        let mut sums: Vec<(&'static str, f64, u32)> = Vec::new();
         let started = std::time::Instant::now();
         for i in 0..bench_frames {
             r.render(t.add_secs(f64::from(i + 1) / 60.0), &target)?;
             r.device().poll(wgpu::PollType::wait_indefinitely())?;
+            for (name, ms) in r.pass_times(true) {
+                if ms.is_finite() {
+                    match sums.iter_mut().find(|s| s.0 == name) {
+                        Some(s) => (s.1, s.2) = (s.1 + ms, s.2 + 1),
+                        None => sums.push((name, ms, 1)),
+                    }
+                }
+            }
         }
         frame_ms = Some(started.elapsed().as_secs_f64() * 1e3 / f64::from(bench_frames));
+        if r.timer().is_some() {
+            pass_ms = Some(sums.into_iter().map(|(n, s, c)| (n, s / f64::from(c))).collect());
+        }
     }
-    Ok((rgba, r.adapter().to_string(), frame_ms))
+    let spray_steps = r.spray_steps();
+    Ok(OffscreenFrame { rgba, adapter: r.adapter().to_string(), frame_ms, pass_ms, spray_particles, spray_steps })
 }
 
 /// Writes RGBA8 pixels as a PNG.

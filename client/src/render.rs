@@ -8,6 +8,12 @@ use swell_shared::{WorldParams, WorldTime};
 
 use crate::gpu::{Gpu, GpuSea};
 use crate::ships::{ShipDraw, ShipLayer};
+use crate::sprays::{SprayLayer, SprayStep};
+use crate::timing::PassTimer;
+
+/// The timed spans of a frame: the cascades (evolution, FFTs, foam), the spray step, the
+/// draw of sky, sea, ships and spray, and the panel.
+pub const SPANS: &[&str] = &["sea compute", "sprays", "sea draw", "ui"];
 
 /// The render shader's source (validated by naga in `cargo test`).
 pub const SEA_RENDER_WGSL: &str = include_str!("../../shaders/sea_render.wgsl");
@@ -78,13 +84,21 @@ pub struct SeaRenderer {
     inv_view_proj: wgpu::Buffer,
     frame_bind: wgpu::BindGroup,
     band_bind: wgpu::BindGroup,
+    band_layout: wgpu::BindGroupLayout,
     sky: wgpu::RenderPipeline,
     sea_pipeline: wgpu::RenderPipeline,
     ships: ShipLayer,
+    sprays: Option<SprayLayer>,
+    sprays_enabled: bool,
+    /// The projection's x and y scale, for the spray discs.
+    proj_scale: [f32; 2],
+    /// Direction the wind blows towards (rad) and its speed (m/s): the first spectrum's.
+    wind: (f32, f32),
     depth: wgpu::TextureView,
     size: (u32, u32),
     uniform: FrameUniform,
-    pub(crate) last_time: std::cell::Cell<Option<WorldTime>>,
+    pub(crate) last_time: Option<WorldTime>,
+    timer: Option<PassTimer>,
 }
 
 impl std::fmt::Debug for SeaRenderer {
@@ -108,6 +122,39 @@ fn depth_view(device: &wgpu::Device, (w, h): (u32, u32)) -> wgpu::TextureView {
         .create_view(&Default::default())
 }
 
+/// Direction the wind blows towards (rad) and its speed (m/s): the first spectrum's.
+fn wind_of(world: &WorldParams) -> (f32, f32) {
+    world.spectra.first().map_or((0.0, 0.0), |s| (s.wind_dir_rad as f32, s.wind_speed_mps as f32))
+}
+
+/// The band fields and foam of `sea` as the render shader's group 1.
+fn band_bind_group(device: &wgpu::Device, layout: &wgpu::BindGroupLayout, sea: &GpuSea) -> wgpu::BindGroup {
+    // Bands beyond the world's count bind band 0's buffer and are disabled in the uniform.
+    device.create_bind_group(&wgpu::BindGroupDescriptor {
+        label: Some("bands"),
+        layout,
+        entries: &(0..8)
+            .map(|i| {
+                // Bindings 0-3: each band's fields; 4-7: its foam energy.
+                let b = &sea.bands[(i % 4).min(sea.bands.len() - 1)];
+                let buffer = if i < 4 { &b.fields } else { &b.foam };
+                wgpu::BindGroupEntry { binding: i as u32, resource: buffer.as_entire_binding() }
+            })
+            .collect::<Vec<_>>(),
+    })
+}
+
+/// Each band's geometry and slope variance in the frame uniform; bands the world lacks off.
+fn set_band_uniforms(uniform: &mut FrameUniform, sea: &GpuSea) {
+    uniform.bands = [BandUniform::zeroed(); 4];
+    for (i, b) in sea.bands.iter().enumerate() {
+        uniform.bands[i] = BandUniform {
+            geom: [b.spec.patch_m as f32, b.spec.n as f32, 30.0 * b.spec.patch_m as f32, 1.0],
+            slope_var: [b.slope_var[0], b.slope_var[1], b.slope_var[2], 0.0],
+        };
+    }
+}
+
 impl SeaRenderer {
     /// A renderer of `world`'s sea into targets of `format` and `size`.
     pub fn new(gpu: Gpu, world: &WorldParams, format: wgpu::TextureFormat, size: (u32, u32)) -> anyhow::Result<Self> {
@@ -127,7 +174,8 @@ impl SeaRenderer {
             },
             count: None,
         };
-        let vf = wgpu::ShaderStages::VERTEX | wgpu::ShaderStages::FRAGMENT;
+        // Compute too: the spray step samples the same frame and bands.
+        let vf = wgpu::ShaderStages::VERTEX | wgpu::ShaderStages::FRAGMENT | wgpu::ShaderStages::COMPUTE;
         let frame_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
             label: Some("frame"),
             entries: &[uniform_entry(0, vf), uniform_entry(1, vf)],
@@ -173,19 +221,7 @@ impl SeaRenderer {
                 wgpu::BindGroupEntry { binding: 1, resource: inv_view_proj.as_entire_binding() },
             ],
         });
-        // Bands beyond the world's count bind band 0's buffer and are disabled in the uniform.
-        let band_bind = device.create_bind_group(&wgpu::BindGroupDescriptor {
-            label: Some("bands"),
-            layout: &band_layout,
-            entries: &(0..8)
-                .map(|i| {
-                    // Bindings 0-3: each band's fields; 4-7: its foam energy.
-                    let b = &sea.bands[(i % 4).min(sea.bands.len() - 1)];
-                    let buffer = if i < 4 { &b.fields } else { &b.foam };
-                    wgpu::BindGroupEntry { binding: i as u32, resource: buffer.as_entire_binding() }
-                })
-                .collect::<Vec<_>>(),
-        });
+        let band_bind = band_bind_group(device, &band_layout, &sea);
         let pipeline = |vs: &str, fs: &str, depth_write: bool| {
             device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
                 label: Some(vs),
@@ -222,28 +258,45 @@ impl SeaRenderer {
         let sky = pipeline("vs_sky", "fs_sky", false);
         let sea_pipeline = pipeline("vs_sea", "fs_sea", true);
         let ships = ShipLayer::new(device, &frame_layout, format, DEPTH);
+        // Spray needs nine storage buffers in its compute stage; without them, no spray.
+        let sprays = (device.limits().max_storage_buffers_per_shader_stage >= 9)
+            .then(|| SprayLayer::new(device, &module, &frame_layout, &band_layout, format, DEPTH));
         let depth = depth_view(device, size);
         let mut uniform = FrameUniform::zeroed();
-        for (i, b) in sea.bands.iter().enumerate() {
-            uniform.bands[i] = BandUniform {
-                geom: [b.spec.patch_m as f32, b.spec.n as f32, 30.0 * b.spec.patch_m as f32, 1.0],
-                slope_var: [b.slope_var[0], b.slope_var[1], b.slope_var[2], 0.0],
-            };
-        }
+        set_band_uniforms(&mut uniform, &sea);
+        let timer = PassTimer::new(&sea.gpu.device, &sea.gpu.queue, SPANS);
         Ok(SeaRenderer {
             sea,
             frame,
             inv_view_proj,
             frame_bind,
             band_bind,
+            band_layout,
             sky,
             sea_pipeline,
             ships,
+            sprays,
+            sprays_enabled: true,
+            proj_scale: [1.0, 1.0],
+            wind: wind_of(world),
             depth,
             size,
             uniform,
-            last_time: std::cell::Cell::new(None),
+            last_time: None,
+            timer,
         })
+    }
+
+    /// Replaces the world (an edit the server applied): new cascades on the same device; foam
+    /// starts again from calm water.
+    pub fn set_world(&mut self, world: &WorldParams) -> anyhow::Result<()> {
+        self.sea = GpuSea::new(self.sea.gpu.clone(), world)?;
+        self.band_bind = band_bind_group(&self.sea.gpu.device, &self.band_layout, &self.sea);
+        set_band_uniforms(&mut self.uniform, &self.sea);
+        self.wind = wind_of(world);
+        self.queue().write_buffer(&self.frame, 0, bytemuck::bytes_of(&self.uniform));
+        self.last_time = None;
+        Ok(())
     }
 
     /// The device.
@@ -279,6 +332,7 @@ impl SeaRenderer {
         );
         let view_m = Mat4::look_to_rh(eye, dir, Vec3::Z);
         let proj = Mat4::perspective_rh(view.fov_y as f32, aspect as f32, 0.2, 40_000.0);
+        self.proj_scale = [proj.x_axis.x, proj.y_axis.y];
         let vp = proj * view_m;
         let half_h = ((view.fov_y / 2.0).tan() * aspect).atan();
         let sun = [
@@ -304,16 +358,60 @@ impl SeaRenderer {
         self.ships.set(&self.sea.gpu.queue, ships);
     }
 
+    /// Advances the sea (and its foam and spray) to `t` without drawing: the offscreen
+    /// frame's pre-roll.
+    pub fn advance(&mut self, t: WorldTime) -> anyhow::Result<()> {
+        let mut encoder = self.device().create_command_encoder(&Default::default());
+        self.encode_compute(t, &mut encoder)?;
+        self.queue().submit([encoder.finish()]);
+        Ok(())
+    }
+
+    /// Records the cascades at `t`, the foam step and the spray step since the last call.
+    fn encode_compute(&mut self, t: WorldTime, encoder: &mut wgpu::CommandEncoder) -> anyhow::Result<()> {
+        // Foam steps by the time since the last frame (none on the first, at most 0.25 s).
+        let foam_dt = self.last_time.map(|last| ((t.as_micros() - last.as_micros()) as f64 * 1e-6).clamp(0.0, 0.25));
+        self.last_time = Some(t);
+        let timer = self.timer.as_ref();
+        let compute = timer.and_then(|tm| tm.span("sea compute"));
+        self.sea.encode_timed(t, foam_dt, encoder, timer, compute)?;
+        if let (Some(dt), Some(sprays)) =
+            (foam_dt.filter(|dt| *dt > 0.0), self.sprays.as_mut().filter(|_| self.sprays_enabled))
+        {
+            let step = SprayStep {
+                dt: dt as f32,
+                wind: self.wind,
+                jacobian_max: self.sea.foam_params.threshold,
+                proj: self.proj_scale,
+            };
+            let span = timer.and_then(|tm| tm.span("sprays"));
+            let queue = self.sea.gpu.queue.clone();
+            sprays.encode_step(&queue, encoder, &self.frame_bind, &self.band_bind, step, timer, span);
+        }
+        Ok(())
+    }
+
     /// Evaluates the sea at `t` and draws it into `target`.
-    pub fn render(&self, t: WorldTime, target: &wgpu::TextureView) -> anyhow::Result<()> {
+    pub fn render(&mut self, t: WorldTime, target: &wgpu::TextureView) -> anyhow::Result<()> {
+        let mut encoder = self.begin_frame(t, target)?;
+        self.finish_frame(&mut encoder);
+        self.queue().submit([encoder.finish()]);
+        self.after_submit();
+        Ok(())
+    }
+
+    /// Records the sea's evaluation at `t` and its drawing into `target` into a new encoder,
+    /// for the caller to add its own passes (the panel), then [`SeaRenderer::finish_frame`].
+    pub fn begin_frame(&mut self, t: WorldTime, target: &wgpu::TextureView) -> anyhow::Result<wgpu::CommandEncoder> {
         let mut encoder =
             self.device().create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("frame") });
-        // Foam steps by the time since the last frame (none on the first, at most 0.25 s).
-        let foam_dt =
-            self.last_time.get().map(|last| ((t.as_micros() - last.as_micros()) as f64 * 1e-6).clamp(0.0, 0.25));
-        self.last_time.set(Some(t));
-        self.sea.encode(t, foam_dt, &mut encoder)?;
+        if let Some(timer) = self.timer.as_mut() {
+            timer.begin_frame();
+        }
+        self.encode_compute(t, &mut encoder)?;
+        let timer = self.timer.as_ref();
         {
+            let timestamp_writes = timer.and_then(|tm| tm.render_writes(tm.span("sea draw")));
             let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
                 label: Some("sea"),
                 color_attachments: &[Some(wgpu::RenderPassColorAttachment {
@@ -330,7 +428,7 @@ impl SeaRenderer {
                     depth_ops: Some(wgpu::Operations { load: wgpu::LoadOp::Clear(1.0), store: wgpu::StoreOp::Store }),
                     stencil_ops: None,
                 }),
-                timestamp_writes: None,
+                timestamp_writes,
                 occlusion_query_set: None,
                 multiview_mask: None,
             });
@@ -341,8 +439,52 @@ impl SeaRenderer {
             pass.set_pipeline(&self.sea_pipeline);
             pass.draw(0..(RINGS - 1) * (SPOKES - 1) * 6, 0..1);
             self.ships.draw(&mut pass);
+            if let Some(sprays) = self.sprays.as_ref().filter(|_| self.sprays_enabled) {
+                sprays.draw(&mut pass, &self.frame_bind);
+            }
         }
-        self.queue().submit([encoder.finish()]);
-        Ok(())
+        Ok(encoder)
+    }
+
+    /// Spray particles alive now (reads them back; 0 without spray).
+    pub fn spray_alive(&self) -> anyhow::Result<u32> {
+        self.sprays.as_ref().map_or(Ok(0), |s| s.alive(self.device(), self.queue()))
+    }
+
+    /// Spray steps run so far.
+    pub fn spray_steps(&self) -> u64 {
+        self.sprays.as_ref().map_or(0, |s| s.steps)
+    }
+
+    /// The pass timer, for a caller's own passes (None without timestamp queries).
+    pub fn timer(&self) -> Option<&PassTimer> {
+        self.timer.as_ref()
+    }
+
+    /// Ends a frame's recording: resolves its timestamps.
+    pub fn finish_frame(&mut self, encoder: &mut wgpu::CommandEncoder) {
+        if let Some(timer) = self.timer.as_mut() {
+            timer.resolve(encoder);
+        }
+    }
+
+    /// After the frame's submit: starts reading its timestamps back.
+    pub fn after_submit(&self) {
+        if let Some(timer) = &self.timer {
+            timer.after_submit();
+        }
+    }
+
+    /// GPU time per span, ms, of the newest frame read back (`wait`: wait for it), by name;
+    /// empty without timestamp queries. A span no pass wrote is NaN.
+    pub fn pass_times(&mut self, wait: bool) -> Vec<(&'static str, f64)> {
+        let device = self.sea.gpu.device.clone();
+        match self.timer.as_mut() {
+            Some(t) => {
+                let ms = t.poll(&device, wait).to_vec();
+                t.names().iter().copied().zip(ms).collect()
+            }
+            None => Vec::new(),
+        }
     }
 }

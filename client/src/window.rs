@@ -1,5 +1,10 @@
-//! The window: the sea drawn every frame at the world's time, with a camera the keyboard
-//! turns. `--frames N` closes it after N frames (the window test under Xvfb uses it).
+//! The window: the sea drawn every frame at the world's time, the ships where the server
+//! puts them, and the tuning panel. `--frames N` closes it after N frames (the window test
+//! under Xvfb uses it).
+//!
+//! Keys: A/D helm, W/S sail, Space fires at the point the camera looks at, arrows turn the
+//! camera, C switches between following the ship and orbiting it, +/- move the sun, F1 shows
+//! or hides the panel, Escape quits.
 
 use std::sync::Arc;
 use std::time::Instant;
@@ -14,8 +19,11 @@ use winit::window::{Window, WindowId};
 
 use std::sync::Mutex;
 
+use swell_shared::net::protocol::{ClientMessage, Fire};
+
 use crate::gpu::Gpu;
-use crate::headless::Live;
+use crate::headless::{Live, DEFAULT_HULL};
+use crate::panel::{Diagnostics, Panel, PanelGpu};
 use crate::render::{SeaRenderer, View};
 use crate::ships::ShipDraw;
 
@@ -27,6 +35,16 @@ struct Running {
     surface: wgpu::Surface<'static>,
     config: wgpu::SurfaceConfiguration,
     renderer: SeaRenderer,
+    panel: PanelGpu,
+}
+
+/// How the camera moves with the player's ship.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Camera {
+    /// Behind the ship, looking where it sails.
+    Follow,
+    /// Around the ship at the arrow keys' yaw and pitch.
+    Orbit,
 }
 
 struct App {
@@ -39,6 +57,15 @@ struct App {
     live_gpu: Option<Running>,
     started: Option<Instant>,
     error: Option<anyhow::Error>,
+    camera: Camera,
+    /// Orbit yaw and pitch relative to the ship, rad.
+    orbit: (f64, f64),
+    /// The world version the renderer draws.
+    world_version: u64,
+    panel: Panel,
+    diag: Diagnostics,
+    last_frame: Option<Instant>,
+    shots: u32,
 }
 
 impl App {
@@ -75,7 +102,9 @@ impl App {
         surface.configure(renderer.device(), &config);
         renderer.update(&self.view);
         eprintln!("swell-client: window {}x{} on {}", config.width, config.height, renderer.adapter());
-        Ok(Running { window, surface, config, renderer })
+        self.diag.adapter = renderer.adapter().to_string();
+        let panel = PanelGpu::new(&window, renderer.device(), format);
+        Ok(Running { window, surface, config, renderer, panel })
     }
 
     /// World time and the ships to draw, from the session when there is one: the server's
@@ -91,44 +120,105 @@ impl App {
         for &id in &s.ids {
             if let Some(st) = s.buffer.sample(id, render) {
                 let own = id == s.ship;
+                let size = s.hulls.get(&id).copied().unwrap_or(DEFAULT_HULL);
                 if own {
                     let h = f64::from(st.heading);
-                    self.view.camera = [st.position[0] - 70.0 * h.cos(), st.position[1] - 70.0 * h.sin(), 22.0];
-                    self.view.yaw = h;
-                    self.view.pitch = -0.2;
+                    let (yaw, pitch) = match self.camera {
+                        Camera::Follow => (h, -0.2),
+                        Camera::Orbit => (h + self.orbit.0, self.orbit.1),
+                    };
+                    // Far enough back to see the whole hull, whatever its class.
+                    let back = 2.2 * f64::from(size[0]) + 20.0;
+                    let (c, p) = (yaw.cos() * pitch.cos(), yaw.sin() * pitch.cos());
+                    self.view.camera =
+                        [st.position[0] - back * c, st.position[1] - back * p, (-pitch.sin() * back).max(4.0) + 6.0];
+                    self.view.yaw = yaw;
+                    self.view.pitch = pitch;
                 }
                 ships.push(ShipDraw {
                     position: st.position,
                     angles: [st.heading, st.pitch, st.roll],
-                    size: [32.0, 8.5, 6.4],
+                    size,
                     color: if own { [0.5, 0.08, 0.05] } else { [0.3, 0.2, 0.12] },
                 });
             }
         }
+        self.diag.clock_offset_ms = s.offset_us.map(|o| o as f64 / 1e3);
+        self.diag.rtt_ms = s.rtt_ms;
+        self.diag.ships = ships.len();
         (t, ships)
     }
 
     fn frame(&mut self) -> anyhow::Result<()> {
-        let (t, ships) = self.world_state();
-        let view = self.view;
-        let Some(live) = self.live_gpu.as_mut() else { return Ok(()) };
-        if self.live.is_some() {
-            live.renderer.update(&view);
-            live.renderer.set_ships(&ships);
+        // A world the server changed (this panel's edit or another client's): new cascades.
+        let world = self.live.as_ref().and_then(|l| {
+            let l = l.lock().expect("live lock");
+            (l.world_version != self.world_version).then(|| (l.world.clone(), l.world_version, l.world_edits))
+        });
+        if let Some((Some(world), version, _)) = world {
+            if let Some(running) = self.live_gpu.as_mut() {
+                running.renderer.set_world(&world)?;
+            }
+            self.world = world;
+            self.world_version = version;
         }
-        let texture = match live.surface.get_current_texture() {
+        let edits = self.live.as_ref().is_some_and(|l| l.lock().expect("live lock").world_edits);
+        let (t, ships) = self.world_state();
+        let now = Instant::now();
+        if let Some(last) = self.last_frame.replace(now) {
+            let ms = now.duration_since(last).as_secs_f64() * 1e3;
+            self.diag.frame_ms = if self.diag.frame_ms > 0.0 { 0.9 * self.diag.frame_ms + 0.1 * ms } else { ms };
+        }
+        let Some(running) = self.live_gpu.as_mut() else { return Ok(()) };
+        self.diag.passes = running.renderer.pass_times(false).into_iter().filter(|(_, ms)| ms.is_finite()).collect();
+        let texture = match running.surface.get_current_texture() {
             wgpu::CurrentSurfaceTexture::Success(t) | wgpu::CurrentSurfaceTexture::Suboptimal(t) => t,
             other => {
                 // Lost or outdated: reconfigure and try next frame.
-                live.surface.configure(live.renderer.device(), &live.config);
+                running.surface.configure(running.renderer.device(), &running.config);
                 eprintln!("swell-client: surface {other:?}, reconfigured");
                 return Ok(());
             }
         };
-        live.renderer.render(t, &texture.texture.create_view(&Default::default()))?;
-        live.renderer.queue().present(texture);
+        let target = texture.texture.create_view(&Default::default());
+        // The panel runs first: its sun and exposure apply to this frame.
+        let mut view = self.view;
+        let mut request = None;
+        let (panel, diag, world, version) = (&mut self.panel, &self.diag, &self.world, self.world_version);
+        let ui_frame = running.panel.run(&running.window, |ctx: &egui::Context| {
+            request = panel.ui(ctx, world, version, edits, &mut view, diag);
+        });
+        running.renderer.set_ships(&ships);
+        running.renderer.update(&view);
+        let mut encoder = running.renderer.begin_frame(t, &target)?;
+        let writes = running.renderer.timer().and_then(|tm| tm.render_writes(tm.span("ui")));
+        let (device, queue) = (running.renderer.device().clone(), running.renderer.queue().clone());
+        running.panel.paint(ui_frame, &running.window, &device, &queue, &mut encoder, &target, writes);
+        running.renderer.finish_frame(&mut encoder);
+        queue.submit([encoder.finish()]);
+        running.renderer.after_submit();
+        queue.present(texture);
+        // Sun and exposure from the panel; the camera itself follows the ship.
+        self.view.sun_elevation = view.sun_elevation;
+        self.view.sun_azimuth = view.sun_azimuth;
+        self.view.exposure = view.exposure;
+        if let (Some(req), Some(live)) = (request, &self.live) {
+            live.lock().expect("live lock").requests.push(req);
+        }
         self.frames += 1;
         Ok(())
+    }
+
+    /// Fires at the point of the sea the camera looks at (or 200 m ahead, looking up).
+    fn fire(&mut self) {
+        let Some(live) = &self.live else { return };
+        let v = &self.view;
+        let dir = [v.yaw.cos() * v.pitch.cos(), v.yaw.sin() * v.pitch.cos(), v.pitch.sin()];
+        let dist = if dir[2] < -0.02 { (v.camera[2] / -dir[2]).min(500.0) } else { 200.0 };
+        let h = (dir[0] * dir[0] + dir[1] * dir[1]).sqrt().max(1e-9);
+        let target = [v.camera[0] + dir[0] / h * dist * h, v.camera[1] + dir[1] / h * dist * h];
+        self.shots += 1;
+        live.lock().expect("live lock").requests.push(ClientMessage::Fire(Fire { seq: self.shots, target }));
     }
 }
 
@@ -157,6 +247,13 @@ impl ApplicationHandler for App {
     }
 
     fn window_event(&mut self, el: &ActiveEventLoop, _id: WindowId, event: WindowEvent) {
+        if let Some(running) = self.live_gpu.as_mut() {
+            let used = running.panel.on_event(&running.window, &event);
+            let keyboard = matches!(event, WindowEvent::KeyboardInput { .. });
+            if used && (!keyboard || running.panel.wants_keyboard()) {
+                return;
+            }
+        }
         match event {
             WindowEvent::CloseRequested => el.exit(),
             WindowEvent::Resized(size) => {
@@ -174,10 +271,15 @@ impl ApplicationHandler for App {
                 let v = &mut self.view;
                 match logical_key.as_ref() {
                     Key::Named(NamedKey::Escape) => el.exit(),
-                    Key::Named(NamedKey::ArrowLeft) => v.yaw += 0.05,
-                    Key::Named(NamedKey::ArrowRight) => v.yaw -= 0.05,
-                    Key::Named(NamedKey::ArrowUp) => v.pitch = (v.pitch + 0.02).min(0.5),
-                    Key::Named(NamedKey::ArrowDown) => v.pitch = (v.pitch - 0.02).max(-1.4),
+                    Key::Named(NamedKey::ArrowLeft) => self.orbit.0 += 0.05,
+                    Key::Named(NamedKey::ArrowRight) => self.orbit.0 -= 0.05,
+                    Key::Named(NamedKey::ArrowUp) => self.orbit.1 = (self.orbit.1 + 0.02).min(-0.02),
+                    Key::Named(NamedKey::ArrowDown) => self.orbit.1 = (self.orbit.1 - 0.02).max(-1.4),
+                    Key::Named(NamedKey::F1) => self.panel.open = !self.panel.open,
+                    Key::Named(NamedKey::Space) => self.fire(),
+                    Key::Character("c") => {
+                        self.camera = if self.camera == Camera::Follow { Camera::Orbit } else { Camera::Follow };
+                    }
                     Key::Character("+") => v.sun_elevation = (v.sun_elevation + 0.03).min(1.5),
                     Key::Character("-") => v.sun_elevation = (v.sun_elevation - 0.03).max(-0.1),
                     Key::Character(c) => {
@@ -237,6 +339,13 @@ pub fn run(
         live_gpu: None,
         started: None,
         error: None,
+        camera: Camera::Follow,
+        orbit: (0.0, -0.25),
+        world_version: 0,
+        panel: Panel::default(),
+        diag: Diagnostics::default(),
+        last_frame: None,
+        shots: 0,
     };
     event_loop.run_app(&mut app)?;
     if let Some(e) = app.error {

@@ -74,3 +74,73 @@ fn gpu_foam_matches_the_cpu_reference_on_a_breaking_sea() {
         assert!(e < 1e-3, "band {}: |GPU - CPU| foam = {e} (allowed 1e-3)", f["band"]);
     }
 }
+
+/// `--bench-frames N --json` times frames and, where the adapter has timestamp queries
+/// (lavapipe has), every pass: each span is positive and together they fit in a frame.
+#[test]
+fn bench_frames_report_gpu_time_per_pass() {
+    let scene = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../scenes/calm_lake.toml");
+    let out_png = std::env::temp_dir().join(format!("swell-bench-{}.png", std::process::id()));
+    let out = Command::new(env!("CARGO_BIN_EXE_swell-client"))
+        .args(["--offscreen", "--width", "160", "--height", "90", "--bench-frames", "3", "--json", "--scene"])
+        .arg(&scene)
+        .arg("--out")
+        .arg(&out_png)
+        .env("XDG_RUNTIME_DIR", std::env::temp_dir())
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "offscreen bench failed: {}", String::from_utf8_lossy(&out.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    eprintln!("{v}");
+    let frame_ms = v["frame_ms"].as_f64().unwrap();
+    assert!(frame_ms > 0.0, "{v}");
+    let adapter = v["adapter"].as_str().unwrap();
+    if adapter.contains("llvmpipe") {
+        assert_eq!(v["timestamp_queries"], true, "lavapipe has timestamp queries: {v}");
+    }
+    if v["timestamp_queries"] == true {
+        let passes = v["gpu_pass_ms"].as_object().unwrap();
+        let mut sum = 0.0;
+        for span in ["sea compute", "sea draw"] {
+            let ms = passes[span].as_f64().unwrap_or_else(|| panic!("{span} missing: {v}"));
+            assert!(ms > 0.0 && ms.is_finite(), "{span}: {ms} ms");
+            sum += ms;
+        }
+        assert!(sum <= 1.5 * frame_ms, "passes {sum} ms in a {frame_ms} ms frame: {v}");
+    } else {
+        assert!(v["gpu_pass_ms"].is_null(), "{v}");
+    }
+    let _ = std::fs::remove_file(out_png);
+}
+
+/// Offscreen frame's JSON (one bench frame) of a scene at t = 30 s.
+fn offscreen_json(scene: &str) -> serde_json::Value {
+    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join(format!("../scenes/{scene}.toml"));
+    let out_png = std::env::temp_dir().join(format!("swell-spray-{scene}-{}.png", std::process::id()));
+    let out = Command::new(env!("CARGO_BIN_EXE_swell-client"))
+        .args(["--offscreen", "--width", "96", "--height", "54", "--time", "30", "--bench-frames", "1", "--json"])
+        .arg("--scene")
+        .arg(&path)
+        .arg("--out")
+        .arg(&out_png)
+        .env("XDG_RUNTIME_DIR", std::env::temp_dir())
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "offscreen failed: {}", String::from_utf8_lossy(&out.stderr));
+    let _ = std::fs::remove_file(out_png);
+    serde_json::from_slice(&out.stdout).unwrap()
+}
+
+/// Spray is born only on whitecaps: the storm throws it, the calm lake (whose slopes never
+/// fold the surface) has none, though both run the spray step every frame.
+#[test]
+fn spray_lives_on_whitecaps_only() {
+    let storm = offscreen_json("storm");
+    let calm = offscreen_json("calm_lake");
+    eprintln!("storm {storm}\ncalm {calm}");
+    for v in [&storm, &calm] {
+        assert!(v["spray_steps"].as_u64().unwrap() >= 30, "the 3 s pre-roll steps spray: {v}");
+    }
+    assert!(storm["spray_particles"].as_u64().unwrap() >= 10, "{storm}");
+    assert_eq!(calm["spray_particles"].as_u64().unwrap(), 0, "{calm}");
+}

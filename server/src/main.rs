@@ -54,6 +54,10 @@ struct RunArgs {
     /// Print one JSON status object per second on stdout.
     #[arg(long)]
     json: bool,
+    /// Let clients change the world's parameters (the tuning panel). Off on a dedicated
+    /// server: anyone who can connect could change everyone's sea.
+    #[arg(long)]
+    allow_world_edits: bool,
 }
 
 #[derive(Subcommand, Debug)]
@@ -122,6 +126,7 @@ fn run(args: RunArgs) -> anyhow::Result<()> {
         port_file: args.port_file,
         cert_out: args.cert_out,
         clock: None,
+        allow_world_edits: args.allow_world_edits,
     };
     let runtime = tokio::runtime::Builder::new_multi_thread().worker_threads(2).enable_all().build()?;
     runtime.block_on(serve(opts))

@@ -17,7 +17,9 @@ use anyhow::Context;
 use bytes::Bytes;
 use swell_shared::buoyancy::ShipInput;
 use swell_shared::net::codec;
-use swell_shared::net::protocol::{ClientMessage, ClockPong, Event, ServerMessage, Welcome, PROTOCOL_VERSION};
+use swell_shared::net::protocol::{
+    ClientMessage, ClockPong, Event, ServerMessage, ShipClassInfo, ShipClassOf, Welcome, PROTOCOL_VERSION,
+};
 use swell_shared::net::validate::{check_version, decode_checked};
 use swell_shared::scene::{self, Scene};
 use swell_shared::WorldTime;
@@ -51,7 +53,19 @@ pub struct ServerOptions {
     /// The world clock to serve (default: a new one reading `start_time` now). A client that
     /// embeds the server passes its own, so both read the same world time.
     pub clock: Option<ServerClock>,
+    /// Take [`ClientMessage::EditWorld`] from clients (the client's embedded local server
+    /// does; a dedicated server only with `--allow-world-edits`).
+    pub allow_world_edits: bool,
 }
+
+/// Farthest a shot carries, m.
+pub const FIRE_RANGE_M: f64 = 600.0;
+/// Shortest time between two shots of one ship, s.
+pub const FIRE_INTERVAL_S: f64 = 1.0;
+/// Speed of a shot in flight, m/s (the explosion comes at distance / speed after firing).
+pub const SHOT_SPEED_MPS: f64 = 300.0;
+/// A shot's splash: radius (m) and energy (J) of its explosion on the sea.
+pub const SHOT_SPLASH: (f32, f32) = (6.0, 2.0e6);
 
 /// A connected client, as the tick loop sees it.
 #[derive(Debug)]
@@ -68,6 +82,23 @@ struct Shared {
     clients: HashMap<usize, Client>,
     /// resume token -> ship
     tokens: HashMap<u64, u32>,
+    /// The world as the Welcome sends it (changes with world edits).
+    world_toml: String,
+    /// Id of the next explosion event.
+    next_event: u64,
+    /// Shots fired, world edits taken and refused.
+    counts: EventCounts,
+    /// World time of each ship's last shot.
+    last_shot: HashMap<u32, WorldTime>,
+}
+
+/// Reliable client requests handled, for the JSON report.
+#[derive(Debug, Default, Clone, Copy, serde::Serialize)]
+struct EventCounts {
+    shots: u64,
+    shots_refused: u64,
+    world_edits: u64,
+    world_edits_refused: u64,
 }
 
 type State = Arc<Mutex<Shared>>;
@@ -97,15 +128,24 @@ pub async fn serve(opts: ServerOptions) -> anyhow::Result<()> {
 
     let clock = opts.clock.unwrap_or_else(|| ServerClock::new(opts.start_time));
     let sim = Simulation::new(&opts.scene, opts.start_time)?;
-    let state: State = Arc::new(Mutex::new(Shared { sim, clients: HashMap::new(), tokens: HashMap::new() }));
     let world_toml = scene::world_to_toml(&opts.scene.world)?;
+    let state: State = Arc::new(Mutex::new(Shared {
+        sim,
+        clients: HashMap::new(),
+        tokens: HashMap::new(),
+        world_toml,
+        next_event: 0,
+        counts: EventCounts::default(),
+        last_shot: HashMap::new(),
+    }));
     let (stop_tx, stop_rx) = watch::channel(false);
 
     // Connection tasks still running (each ends once its client has heard of a shutdown).
     let live = Arc::new(AtomicUsize::new(0));
     let acceptor = {
         let (endpoint, state, stop, live) = (endpoint.clone(), state.clone(), stop_rx.clone(), live.clone());
-        let welcome = WelcomeTemplate { world_toml, seed: opts.scene.world.seed, tick_hz: opts.tick_hz };
+        let welcome =
+            WelcomeTemplate { seed: opts.scene.world.seed, tick_hz: opts.tick_hz, world_edits: opts.allow_world_edits };
         tokio::spawn(accept_loop(endpoint, state, clock, welcome, stop, live))
     };
     let reason = tick_loop(&opts, &state, clock, stop_rx.clone()).await;
@@ -133,9 +173,9 @@ pub async fn serve(opts: ServerOptions) -> anyhow::Result<()> {
 /// What every Welcome shares.
 #[derive(Debug, Clone)]
 struct WelcomeTemplate {
-    world_toml: String,
     seed: u64,
     tick_hz: f64,
+    world_edits: bool,
 }
 
 async fn accept_loop(
@@ -190,11 +230,11 @@ async fn connection(
         let _ = send.finish();
         anyhow::bail!("rejected: {e}");
     }
-    let (ship, token, resumed) = {
+    let (ship, token, resumed, world_toml, ship_classes, ships) = {
         let mut st = state.lock().expect("state lock");
         let known = hello.resume_token.and_then(|t| st.tokens.get(&t).copied().map(|s| (s, t)));
         let taken = known.is_some_and(|(s, _)| st.clients.values().any(|c| c.ship == s));
-        match known {
+        let (ship, token, resumed) = match known {
             Some((s, t)) if !taken => (s, t, true),
             _ => {
                 let s = st.sim.spawn_player()?;
@@ -207,19 +247,35 @@ async fn connection(
                 }
                 (s, t, false)
             }
-        }
+        };
+        let classes = st
+            .sim
+            .classes()
+            .iter()
+            .map(|c| ShipClassInfo {
+                name: c.name.clone(),
+                length_m: c.length_m as f32,
+                beam_m: c.beam_m as f32,
+                depth_m: c.hull_depth() as f32,
+            })
+            .collect::<Vec<_>>();
+        let ships = st.sim.ships().iter().map(|e| ShipClassOf { id: e.id, class: e.ship.class.name.clone() }).collect();
+        (ship, token, resumed, st.world_toml.clone(), classes, ships)
     };
     frame::write(
         &mut send,
         &ServerMessage::Welcome(Welcome {
             protocol_version: PROTOCOL_VERSION,
             server_tick_hz: welcome.tick_hz,
-            world_toml: welcome.world_toml,
+            world_toml,
             seed: welcome.seed,
             epoch_unix_us: epoch_unix_us(clock),
             your_ship: ship,
             resume_token: token,
             server_time_us: clock.now().as_micros(),
+            ship_classes,
+            ships,
+            world_edits: welcome.world_edits,
         }),
     )
     .await?;
@@ -234,6 +290,23 @@ async fn connection(
         }
         let _ = send.finish();
     });
+    // Reliable requests (shots, world edits) arrive on the Hello stream; a frame read is not
+    // cancel-safe, so it runs in its own task.
+    let requests = {
+        let (state, allow) = (state.clone(), welcome.world_edits);
+        tokio::spawn(async move {
+            loop {
+                match frame::read::<ClientMessage>(&mut recv).await {
+                    Ok(Some(msg)) => on_request(&state, clock, id, ship, allow, msg),
+                    Ok(None) => break,
+                    Err(e) => {
+                        warn!(conn = id, error = %e, "bad request frame; ignoring the stream from here");
+                        break;
+                    }
+                }
+            }
+        })
+    };
     let mut last_seq = None;
     let mut rejected = 0u64;
     loop {
@@ -258,6 +331,9 @@ async fn connection(
                         }
                     }
                     Ok(ClientMessage::Hello(_)) => debug!(conn = id, "second hello ignored"),
+                    Ok(ClientMessage::Fire(_) | ClientMessage::EditWorld { .. }) => {
+                        debug!(conn = id, "stream-only request in a datagram ignored");
+                    }
                     Err(e) => {
                         rejected += 1;
                         if rejected.is_power_of_two() {
@@ -271,6 +347,7 @@ async fn connection(
     }
     // Dropping the client's entry closes its event channel: the writer sends what is queued
     // (a shutdown event, say), finishes the stream and ends.
+    requests.abort();
     disconnect(&state, id);
     let _ = tokio::time::timeout(Duration::from_secs(1), writer).await;
     if *stop.borrow() {
@@ -279,6 +356,77 @@ async fn connection(
         let _ = tokio::time::timeout(Duration::from_secs(1), conn.closed()).await;
     }
     Ok(())
+}
+
+/// Handles a reliable request of connection `id` (whose ship is `ship`).
+fn on_request(state: &State, clock: ServerClock, id: usize, ship: u32, allow_world_edits: bool, msg: ClientMessage) {
+    let mut st = state.lock().expect("state lock");
+    let now = clock.now();
+    match msg {
+        ClientMessage::Fire(fire) => {
+            let Some(from) = st.sim.ships().iter().find(|e| e.id == ship).map(|e| [e.ship.sail.x, e.ship.sail.y])
+            else {
+                return;
+            };
+            let last = st.last_shot.get(&ship).copied();
+            let dist = ((fire.target[0] - from[0]).powi(2) + (fire.target[1] - from[1]).powi(2)).sqrt();
+            let soon =
+                last.is_some_and(|l: WorldTime| (now.as_micros() - l.as_micros()) as f64 * 1e-6 < FIRE_INTERVAL_S);
+            if dist > FIRE_RANGE_M || soon {
+                st.counts.shots_refused += 1;
+                debug!(conn = id, ship, dist, soon, "shot refused");
+                return;
+            }
+            st.last_shot.insert(ship, now);
+            st.counts.shots += 1;
+            let event_id = st.next_event;
+            st.next_event += 1;
+            let ev = Event::Explosion {
+                id: event_id,
+                time_us: now.add_secs(dist / SHOT_SPEED_MPS).as_micros(),
+                position: fire.target,
+                radius_m: SHOT_SPLASH.0,
+                energy_j: SHOT_SPLASH.1,
+            };
+            info!(conn = id, ship, event = event_id, x = fire.target[0], y = fire.target[1], "shot fired");
+            for c in st.clients.values() {
+                let _ = c.events.send(ev.clone());
+            }
+        }
+        ClientMessage::EditWorld { world_toml } => {
+            if !allow_world_edits {
+                st.counts.world_edits_refused += 1;
+                warn!(conn = id, "world edit refused: this server does not take them (--allow-world-edits)");
+                return;
+            }
+            let world = match scene::world_from_toml(&world_toml, "EditWorld.world_toml") {
+                Ok(w) if w.seed == st.sim.world().seed => w,
+                Ok(w) => {
+                    st.counts.world_edits_refused += 1;
+                    warn!(conn = id, seed = w.seed, "world edit refused: the seed is the world's and never changes");
+                    return;
+                }
+                Err(e) => {
+                    st.counts.world_edits_refused += 1;
+                    warn!(conn = id, error = %e, "world edit refused");
+                    return;
+                }
+            };
+            if let Err(e) = st.sim.set_world(world) {
+                st.counts.world_edits_refused += 1;
+                warn!(conn = id, error = %e, "world edit refused");
+                return;
+            }
+            st.counts.world_edits += 1;
+            st.world_toml = world_toml.clone();
+            info!(conn = id, "world edited");
+            let ev = Event::WorldChanged { time_us: now.as_micros(), world_toml };
+            for c in st.clients.values() {
+                let _ = c.events.send(ev.clone());
+            }
+        }
+        _ => debug!(conn = id, "datagram-only message on the stream ignored"),
+    }
 }
 
 /// Forgets a connection; its ship drifts to a stop and waits for its owner to come back.
@@ -419,7 +567,7 @@ fn report(state: &State, w: &TickStats, json: bool) {
             serde_json::json!({
                 "tick": sim.tick_number(), "world_time_us": sim.time().as_micros(), "tick_mean_ms": mean,
                 "tick_max_ms": w.max_ms, "tick_late_ms": w.late_ms, "ticks_skipped": w.skipped,
-                "clients": st.clients.len(), "counters": sim.counters(), "ships": ships,
+                "clients": st.clients.len(), "counters": sim.counters(), "requests": st.counts, "ships": ships,
             })
         );
     } else {

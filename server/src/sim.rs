@@ -68,6 +68,25 @@ impl Simulation {
         Ok(sim)
     }
 
+    /// Replaces the world's parameters from the next tick on (an artist's edit in local
+    /// mode): the sea is rebuilt and ships sail in the new wind; ships keep their state.
+    pub fn set_world(&mut self, world: swell_shared::WorldParams) -> anyhow::Result<()> {
+        let w = &world.spectra[0];
+        self.wind = Wind { speed: w.wind_speed_mps, dir: w.wind_dir_rad };
+        self.sea = SeaState::new(world)?;
+        Ok(())
+    }
+
+    /// The world's parameters.
+    pub fn world(&self) -> &swell_shared::WorldParams {
+        self.sea.world()
+    }
+
+    /// The ship classes this world spawns from.
+    pub fn classes(&self) -> &[ShipClass] {
+        &self.classes
+    }
+
     /// Adds a ship; returns its id.
     pub fn spawn(&mut self, class: ShipClass, x: f64, y: f64, heading: f64) -> anyhow::Result<u32> {
         let id = self.next_id;

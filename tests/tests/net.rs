@@ -18,6 +18,10 @@ struct Server {
 
 impl Server {
     fn start(dir: &Path, scene: &str, seconds: u32) -> Server {
+        Server::start_with(dir, scene, seconds, &[])
+    }
+
+    fn start_with(dir: &Path, scene: &str, seconds: u32, extra: &[&str]) -> Server {
         let (port_file, cert) = (dir.join("port"), dir.join("cert.der"));
         let child = Command::new(util::bin("swell-server"))
             .args([
@@ -32,6 +36,7 @@ impl Server {
             .arg(&port_file)
             .arg("--cert-out")
             .arg(&cert)
+            .args(extra)
             .stdout(Stdio::null())
             .stderr(Stdio::from(std::fs::File::create(dir.join("server.log")).unwrap()))
             .spawn()
@@ -181,4 +186,64 @@ fn hostile_datagrams_and_sigterm() {
     if let Some(line) = log.lines().find(|l| l.contains("NaN")) {
         panic!("NaN in the server log: {line}");
     }
+}
+
+/// The open ocean with another wind sea (same seed): a world edit the server can take.
+fn edited_scene(dir: &Path) -> std::path::PathBuf {
+    let text = std::fs::read_to_string(util::scene("open_ocean.toml")).unwrap();
+    let edited = text.replacen("wind_speed_mps = 10.0", "wind_speed_mps = 13.0", 1);
+    assert_ne!(edited, text, "open_ocean.toml's wind sea is no longer 10 m/s: update this test");
+    let path = dir.join("edited.toml");
+    std::fs::write(&path, edited).unwrap();
+    path
+}
+
+#[test]
+fn world_edits_reach_every_client_and_shots_become_explosions() {
+    let dir = util::temp_dir("world_edits");
+    let server = Server::start_with(&dir, "open_ocean.toml", 12, &["--allow-world-edits"]);
+    let edited = edited_scene(&dir);
+    let a = client(
+        server.addr,
+        &server.cert,
+        &["--duration", "5", "--edit-world", edited.to_str().unwrap(), "--fire-at", "120,-40"],
+    );
+    let b = client(server.addr, &server.cert, &["--duration", "5"]);
+    let (a, b) = (summary(a), summary(b));
+    for (name, s) in [("editor", &a), ("watcher", &b)] {
+        assert_eq!(s["world_changes_received"], 1, "{name}: {s}");
+        // Every client checks each snapshot's sea height against its own sea, the edited one
+        // from the edit's time on: a client that missed the edit would be off by decimetres.
+        assert!(f(s, "sea_height_disagreement_m") < 1e-3, "{name}: {s}");
+        assert!(f(s, "sea_height_checks") > 20.0, "{name}: {s}");
+        // Shots a second apart from the second second on, all within range.
+        assert!(f(s, "explosions_received") >= 2.0, "{name}: {s}");
+    }
+    drop(server);
+    let log = std::fs::read_to_string(dir.join("server.log")).unwrap();
+    assert!(log.contains("world edited"), "{log}");
+    assert!(log.contains("shot fired"), "{log}");
+}
+
+#[test]
+fn a_dedicated_server_refuses_world_edits_and_shots_out_of_range() {
+    let dir = util::temp_dir("world_edits_refused");
+    let server = Server::start(&dir, "open_ocean.toml", 10);
+    let edited = edited_scene(&dir);
+    let a = client(
+        server.addr,
+        &server.cert,
+        &["--duration", "4", "--edit-world", edited.to_str().unwrap(), "--fire-at", "90000,0"],
+    );
+    let b = client(server.addr, &server.cert, &["--duration", "4"]);
+    let (a, b) = (summary(a), summary(b));
+    for s in [&a, &b] {
+        assert_eq!(s["world_changes_received"], 0, "{s}");
+        assert_eq!(s["explosions_received"], 0, "{s}");
+        assert!(f(s, "sea_height_disagreement_m") < 1e-3, "{s}");
+    }
+    drop(server);
+    let log = std::fs::read_to_string(dir.join("server.log")).unwrap();
+    assert!(log.contains("world edit refused"), "{log}");
+    assert!(!log.contains("shot fired"), "{log}");
 }

@@ -56,6 +56,46 @@ pub struct Welcome {
     pub resume_token: u64,
     /// Server world time (us) when the Welcome was sent.
     pub server_time_us: i64,
+    /// The hull sizes of the world's ship classes, so a client draws each ship at its size.
+    pub ship_classes: Vec<ShipClassInfo>,
+    /// The class of every ship in the world at the Welcome (later ones arrive as
+    /// [`Event::ShipSpawned`]).
+    pub ships: Vec<ShipClassOf>,
+    /// Whether this server takes [`ClientMessage::EditWorld`] (an embedded local server does;
+    /// a dedicated one does not unless started with `--allow-world-edits`).
+    pub world_edits: bool,
+}
+
+/// A ship class's hull, as a client needs it to draw the ship.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ShipClassInfo {
+    /// Class name (at most 256 bytes).
+    pub name: String,
+    /// Waterline length, m.
+    pub length_m: f32,
+    /// Beam, m.
+    pub beam_m: f32,
+    /// Keel to deck, m.
+    pub depth_m: f32,
+}
+
+/// Which class a ship is.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ShipClassOf {
+    /// Ship id.
+    pub id: u32,
+    /// Class name (at most 256 bytes).
+    pub class: String,
+}
+
+/// A shot at a point on the sea (reliable stream). The server decides whether and when it
+/// lands, and tells every client with an [`Event::Explosion`].
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Fire {
+    /// Sequence number of this client's shots.
+    pub seq: u32,
+    /// Aim point (m), world frame.
+    pub target: [f64; 2],
 }
 
 /// Clock-sync request (datagram).
@@ -169,6 +209,14 @@ pub enum Event {
         /// Human-readable reason (at most 256 bytes).
         reason: String,
     },
+    /// The world's parameters changed (an artist's edit in local mode): from `time_us` on,
+    /// the sea is the one `world_toml` describes. The seed and the epoch never change.
+    WorldChanged {
+        /// World time (us) from which the new parameters hold.
+        time_us: i64,
+        /// The new world as TOML text; the receiver parses and validates it.
+        world_toml: String,
+    },
 }
 
 /// Everything a client sends.
@@ -180,6 +228,14 @@ pub enum ClientMessage {
     Ping(ClockPing),
     /// Control input (datagram).
     Input(Input),
+    /// A shot (stream, after the Hello).
+    Fire(Fire),
+    /// New world parameters (stream, after the Hello), taken only by a server whose
+    /// [`Welcome::world_edits`] is true. The seed must stay the world's.
+    EditWorld {
+        /// The new world as TOML text.
+        world_toml: String,
+    },
 }
 
 /// Everything a server sends.

@@ -58,6 +58,8 @@ pub fn client_messages() -> Vec<ClientMessage> {
         }),
         ClientMessage::Ping(ClockPing { client_send_us: 1_234_567, seq: 9 }),
         ClientMessage::Input(Input { seq: 3, helm: -0.5, sail: 0.75 }),
+        ClientMessage::Fire(Fire { seq: 1, target: [250.0, -30.0] }),
+        ClientMessage::EditWorld { world_toml: "[ocean]\ndepth_m = 40.0\n".into() },
     ]
 }
 
@@ -75,6 +77,9 @@ pub fn server_messages() -> Vec<ServerMessage> {
             your_ship: 5,
             resume_token: 99,
             server_time_us: 10_000_000,
+            ship_classes: vec![ShipClassInfo { name: "sloop".into(), length_m: 18.0, beam_m: 5.5, depth_m: 3.2 }],
+            ships: vec![ShipClassOf { id: 5, class: "sloop".into() }],
+            world_edits: false,
         }),
         ServerMessage::Rejected { reason: "version".into() },
         ServerMessage::Pong(ClockPong { seq: 9, client_send_us: 1, server_recv_us: 2, server_send_us: 3 }),
@@ -87,5 +92,6 @@ pub fn server_messages() -> Vec<ServerMessage> {
         ServerMessage::Event(Event::ShipSpawned { id: 5, class: "sloop".into() }),
         ServerMessage::Event(Event::ShipRemoved { id: 4 }),
         ServerMessage::Event(Event::ServerShutdown { reason: "maintenance".into() }),
+        ServerMessage::Event(Event::WorldChanged { time_us: 12_000_000, world_toml: "[ocean]\n".into() }),
     ]
 }

@@ -30,6 +30,8 @@ pub const MAX_TICK_HZ: f64 = 1e3;
 pub const MAX_STRING_BYTES: usize = 256;
 /// Longest accepted `world_toml` (bytes).
 pub const MAX_WORLD_TOML_BYTES: usize = 32 * 1024;
+/// Largest hull dimension accepted, m.
+pub const MAX_SHIP_SIZE_M: f64 = 1e4;
 /// Most ships accepted in one snapshot.
 pub const MAX_SHIPS: usize = 4096;
 
@@ -152,7 +154,27 @@ impl Validate for Welcome {
         float(hz, self.server_tick_hz, f64::MIN_POSITIVE, MAX_TICK_HZ)?;
         string("world_toml", &self.world_toml, MAX_WORLD_TOML_BYTES)?;
         time("epoch_unix_us", self.epoch_unix_us)?;
-        time("server_time_us", self.server_time_us)
+        time("server_time_us", self.server_time_us)?;
+        if self.ship_classes.len() > MAX_SHIPS {
+            return Err(ValidationError::TooMany {
+                field: "ship_classes".into(),
+                len: self.ship_classes.len(),
+                max: MAX_SHIPS,
+            });
+        }
+        if self.ships.len() > MAX_SHIPS {
+            return Err(ValidationError::TooMany { field: "ships".into(), len: self.ships.len(), max: MAX_SHIPS });
+        }
+        for (i, c) in self.ship_classes.iter().enumerate() {
+            string(&format!("ship_classes[{i}].name"), &c.name, MAX_STRING_BYTES)?;
+            for (name, v) in [("length_m", c.length_m), ("beam_m", c.beam_m), ("depth_m", c.depth_m)] {
+                float(|| format!("ship_classes[{i}].{name}"), v.into(), 0.0, MAX_SHIP_SIZE_M)?;
+            }
+        }
+        for (i, s) in self.ships.iter().enumerate() {
+            string(&format!("ships[{i}].class"), &s.class, MAX_STRING_BYTES)?;
+        }
+        Ok(())
     }
 }
 
@@ -234,6 +256,10 @@ impl Validate for Event {
             Event::ShipSpawned { class, .. } => string("ShipSpawned.class", class, MAX_STRING_BYTES),
             Event::ShipRemoved { .. } => Ok(()),
             Event::ServerShutdown { reason } => string("ServerShutdown.reason", reason, MAX_STRING_BYTES),
+            Event::WorldChanged { time_us, world_toml } => {
+                time("WorldChanged.time_us", *time_us)?;
+                string("WorldChanged.world_toml", world_toml, MAX_WORLD_TOML_BYTES)
+            }
         }
     }
 }
@@ -244,6 +270,13 @@ impl Validate for ClientMessage {
             ClientMessage::Hello(m) => m.validate(),
             ClientMessage::Ping(m) => m.validate(),
             ClientMessage::Input(m) => m.validate(),
+            ClientMessage::Fire(f) => {
+                for (i, &p) in f.target.iter().enumerate() {
+                    sym(|| format!("Fire.target[{i}]"), p, MAX_ABS_POSITION_M)?;
+                }
+                Ok(())
+            }
+            ClientMessage::EditWorld { world_toml } => string("EditWorld.world_toml", world_toml, MAX_WORLD_TOML_BYTES),
         }
     }
 }

@@ -1,0 +1,227 @@
+//! Wave-top spray: particles born on whitecaps in view (`cs_sprays` in
+//! `shaders/sea_render.wgsl`, which samples the same band fields and foam as the sea) and
+//! drawn as soft sunlit discs (`vs_spray` / `fs_spray`).
+//!
+//! A dead particle tries a random point of the view wedge each frame; it is born only where
+//! the foam energy is high and the surface folds (the Jacobian below the foam threshold), so a
+//! calm sea has none and a breaking one throws spray from its crests. The random draws hash
+//! the particle index and frame number, so an offscreen frame is the same every time.
+
+use bytemuck::{Pod, Zeroable};
+
+use crate::timing::{PassTimer, Span};
+
+/// Particles in flight at most.
+pub const MAX_PARTICLES: u32 = 8192;
+/// Foam energy a point needs to throw spray.
+pub const SPAWN_FOAM: f32 = 0.3;
+/// How far from the camera spray is born, m.
+pub const SPAWN_RADIUS_M: f32 = 400.0;
+/// Chance per frame that a dead particle tries a point.
+pub const SPAWN_CHANCE: f32 = 0.25;
+
+#[repr(C)]
+#[derive(Clone, Copy, Pod, Zeroable)]
+struct SprayParams {
+    wind: [f32; 4],
+    spawn: [f32; 4],
+    counts: [u32; 4],
+    proj: [f32; 4],
+}
+
+/// The spray particles and their two pipelines.
+pub(crate) struct SprayLayer {
+    step: wgpu::ComputePipeline,
+    draw: wgpu::RenderPipeline,
+    params: wgpu::Buffer,
+    rw: wgpu::BindGroup,
+    ro: wgpu::BindGroup,
+    particles: wgpu::Buffer,
+    frame: u32,
+    /// Compute passes run (a counter for plans and tests).
+    pub(crate) steps: u64,
+}
+
+impl std::fmt::Debug for SprayLayer {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("SprayLayer").field("frame", &self.frame).field("steps", &self.steps).finish()
+    }
+}
+
+/// What a spray step needs to know of the world and the view.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct SprayStep {
+    /// Seconds since the last step (clamped by the caller).
+    pub dt: f32,
+    /// Direction the wind blows towards, rad, and its speed, m/s.
+    pub wind: (f32, f32),
+    /// Jacobian below which the sea breaks (the foam threshold).
+    pub jacobian_max: f32,
+    /// The projection's x and y scale.
+    pub proj: [f32; 2],
+}
+
+impl SprayLayer {
+    /// Pipelines from the render shader `module`, with its frame (group 0) and band (group 1)
+    /// layouts.
+    pub(crate) fn new(
+        device: &wgpu::Device,
+        module: &wgpu::ShaderModule,
+        frame_layout: &wgpu::BindGroupLayout,
+        band_layout: &wgpu::BindGroupLayout,
+        format: wgpu::TextureFormat,
+        depth: wgpu::TextureFormat,
+    ) -> Self {
+        let particles = device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("spray particles"),
+            size: u64::from(MAX_PARTICLES) * 32,
+            usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC,
+            mapped_at_creation: false,
+        });
+        let params = device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("spray params"),
+            size: std::mem::size_of::<SprayParams>() as u64,
+            usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        let entry = |binding, visibility, ty| wgpu::BindGroupLayoutEntry {
+            binding,
+            visibility,
+            ty: wgpu::BindingType::Buffer { ty, has_dynamic_offset: false, min_binding_size: None },
+            count: None,
+        };
+        let storage = |read_only| wgpu::BufferBindingType::Storage { read_only };
+        let rw_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some("spray rw"),
+            entries: &[
+                entry(0, wgpu::ShaderStages::COMPUTE, storage(false)),
+                entry(1, wgpu::ShaderStages::COMPUTE, wgpu::BufferBindingType::Uniform),
+            ],
+        });
+        let ro_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some("spray ro"),
+            entries: &[
+                entry(0, wgpu::ShaderStages::VERTEX, storage(true)),
+                entry(1, wgpu::ShaderStages::VERTEX, wgpu::BufferBindingType::Uniform),
+            ],
+        });
+        let group = |layout, label| {
+            device.create_bind_group(&wgpu::BindGroupDescriptor {
+                label: Some(label),
+                layout,
+                entries: &[
+                    wgpu::BindGroupEntry { binding: 0, resource: particles.as_entire_binding() },
+                    wgpu::BindGroupEntry { binding: 1, resource: params.as_entire_binding() },
+                ],
+            })
+        };
+        let (rw, ro) = (group(&rw_layout, "spray rw"), group(&ro_layout, "spray ro"));
+        let step_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+            label: Some("spray step"),
+            bind_group_layouts: &[Some(frame_layout), Some(band_layout), Some(&rw_layout)],
+            immediate_size: 0,
+        });
+        let step = device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+            label: Some("spray step"),
+            layout: Some(&step_layout),
+            module,
+            entry_point: Some("cs_sprays"),
+            compilation_options: Default::default(),
+            cache: None,
+        });
+        let draw_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+            label: Some("spray draw"),
+            bind_group_layouts: &[Some(frame_layout), None, None, Some(&ro_layout)],
+            immediate_size: 0,
+        });
+        let blend = wgpu::ColorTargetState {
+            format,
+            blend: Some(wgpu::BlendState::ALPHA_BLENDING),
+            write_mask: wgpu::ColorWrites::ALL,
+        };
+        let draw = device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+            label: Some("spray draw"),
+            layout: Some(&draw_layout),
+            vertex: wgpu::VertexState {
+                module,
+                entry_point: Some("vs_spray"),
+                compilation_options: Default::default(),
+                buffers: &[],
+            },
+            primitive: wgpu::PrimitiveState::default(),
+            depth_stencil: Some(wgpu::DepthStencilState {
+                format: depth,
+                depth_write_enabled: Some(false),
+                depth_compare: Some(wgpu::CompareFunction::Less),
+                stencil: Default::default(),
+                bias: Default::default(),
+            }),
+            multisample: Default::default(),
+            fragment: Some(wgpu::FragmentState {
+                module,
+                entry_point: Some("fs_spray"),
+                compilation_options: Default::default(),
+                targets: &[Some(blend)],
+            }),
+            multiview_mask: None,
+            cache: None,
+        });
+        SprayLayer { step, draw, params, rw, ro, particles, frame: 0, steps: 0 }
+    }
+
+    /// Records one step of every particle (after the sea's fields for this frame).
+    #[allow(clippy::too_many_arguments)]
+    pub(crate) fn encode_step(
+        &mut self,
+        queue: &wgpu::Queue,
+        encoder: &mut wgpu::CommandEncoder,
+        frame_bind: &wgpu::BindGroup,
+        band_bind: &wgpu::BindGroup,
+        step: SprayStep,
+        timer: Option<&PassTimer>,
+        span: Option<Span>,
+    ) {
+        self.frame = self.frame.wrapping_add(1);
+        let (dir, speed) = step.wind;
+        let p = SprayParams {
+            wind: [dir.cos(), dir.sin(), speed, step.dt],
+            spawn: [SPAWN_FOAM, step.jacobian_max, SPAWN_RADIUS_M, SPAWN_CHANCE],
+            counts: [MAX_PARTICLES, self.frame, 0, 0],
+            proj: [step.proj[0], step.proj[1], 0.0, 0.0],
+        };
+        queue.write_buffer(&self.params, 0, bytemuck::bytes_of(&p));
+        let timestamp_writes = timer.and_then(|t| t.compute_writes(span, true, true));
+        let mut pass =
+            encoder.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("sprays"), timestamp_writes });
+        pass.set_pipeline(&self.step);
+        pass.set_bind_group(0, frame_bind, &[]);
+        pass.set_bind_group(1, band_bind, &[]);
+        pass.set_bind_group(2, &self.rw, &[]);
+        pass.dispatch_workgroups(MAX_PARTICLES.div_ceil(64), 1, 1);
+        self.steps += 1;
+    }
+
+    /// Reads the particles back and counts those alive (waits for the GPU; for tests and
+    /// reports).
+    pub(crate) fn alive(&self, device: &wgpu::Device, queue: &wgpu::Queue) -> anyhow::Result<u32> {
+        let readback = device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("spray readback"),
+            size: self.particles.size(),
+            usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        let mut encoder = device.create_command_encoder(&Default::default());
+        encoder.copy_buffer_to_buffer(&self.particles, 0, &readback, 0, self.particles.size());
+        queue.submit([encoder.finish()]);
+        let p: Vec<[f32; 8]> = crate::gpu::read_mapped(device, &readback)?;
+        Ok(p.iter().filter(|p| p[3] > 0.0).count() as u32)
+    }
+
+    /// Draws the particles into `pass` (after the opaque sea and ships).
+    pub(crate) fn draw(&self, pass: &mut wgpu::RenderPass<'_>, frame_bind: &wgpu::BindGroup) {
+        pass.set_pipeline(&self.draw);
+        pass.set_bind_group(0, frame_bind, &[]);
+        pass.set_bind_group(3, &self.ro, &[]);
+        pass.draw(0..6, 0..MAX_PARTICLES);
+    }
+}
