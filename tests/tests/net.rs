@@ -190,7 +190,7 @@ fn hostile_datagrams_and_sigterm() {
 
 /// The open ocean with another wind sea (same seed): a world edit the server can take.
 fn edited_scene(dir: &Path) -> std::path::PathBuf {
-    let text = std::fs::read_to_string(util::scene("open_ocean.toml")).unwrap();
+    let text = std::fs::read_to_string(util::scene("open_ocean")).unwrap();
     let edited = text.replacen("wind_speed_mps = 10.0", "wind_speed_mps = 13.0", 1);
     assert_ne!(edited, text, "open_ocean.toml's wind sea is no longer 10 m/s: update this test");
     let path = dir.join("edited.toml");
@@ -201,7 +201,7 @@ fn edited_scene(dir: &Path) -> std::path::PathBuf {
 #[test]
 fn world_edits_reach_every_client_and_shots_become_explosions() {
     let dir = util::temp_dir("world_edits");
-    let server = Server::start_with(&dir, "open_ocean.toml", 12, &["--allow-world-edits"]);
+    let server = Server::start_with(&dir, "open_ocean", 12, &["--allow-world-edits"]);
     let edited = edited_scene(&dir);
     let a = client(
         server.addr,
@@ -228,7 +228,7 @@ fn world_edits_reach_every_client_and_shots_become_explosions() {
 #[test]
 fn a_dedicated_server_refuses_world_edits_and_shots_out_of_range() {
     let dir = util::temp_dir("world_edits_refused");
-    let server = Server::start(&dir, "open_ocean.toml", 10);
+    let server = Server::start(&dir, "open_ocean", 10);
     let edited = edited_scene(&dir);
     let a = client(
         server.addr,
