@@ -265,6 +265,9 @@ fn fs_sea(in: VsOut) -> @location(0) vec4<f32> {
     for (var b = 0u; b < 4u; b++) {
         let g = frame.bands[b].geom;
         if g.w < 0.5 {
+            // A band without fields (planned as roughness, or absent with zero moments):
+            // all of its slope variance is unresolved.
+            m2 += frame.bands[b].slope_var.xyz;
             continue;
         }
         let w = fade(b, length(in.grid_xy - cam.xy));

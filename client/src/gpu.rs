@@ -8,6 +8,7 @@ use bytemuck::{Pod, Zeroable};
 use swell_shared::bands::BandSpec;
 use swell_shared::cascade::h0_mode;
 use swell_shared::foam::FoamParams;
+use swell_shared::sea::{band_specs, BandChoice};
 use swell_shared::{dispersion, WorldParams, WorldTime};
 use wgpu::util::DeviceExt;
 
@@ -92,6 +93,23 @@ pub struct Band {
     bind: wgpu::BindGroup,
 }
 
+/// Counters of the GPU work recorded, so a test can prove that work a plan leaves out runs
+/// zero times. Sprays and eWave are not wired here: their fields stay 0 until the passes that
+/// count them land (the lead's sprays, the GPU eWave).
+#[derive(Debug, Default, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+pub struct GpuCounters {
+    /// Band evaluations (one evolve and four packed 2D transforms each).
+    pub band_updates: u64,
+    /// 2D inverse transforms of the cascades.
+    pub cascade_transforms: u64,
+    /// Foam passes (one per band per foam step).
+    pub foam_passes: u64,
+    /// Spray passes.
+    pub spray_passes: u64,
+    /// eWave steps.
+    pub ewave_steps: u64,
+}
+
 /// The GPU cascades of a world.
 pub struct GpuSea {
     /// The device the sea lives on.
@@ -105,6 +123,9 @@ pub struct GpuSea {
     foam: wgpu::ComputePipeline,
     /// Foam tuning.
     pub foam_params: FoamParams,
+    /// Whether foam steps run (the plan's `foam`); off, the foam buffers stay zero.
+    pub foam_enabled: bool,
+    counters: std::cell::Cell<GpuCounters>,
 }
 
 impl std::fmt::Debug for GpuSea {
@@ -116,6 +137,14 @@ impl std::fmt::Debug for GpuSea {
 impl GpuSea {
     /// Uploads every band's `h0` and frequencies (the same `h0` the CPU draws).
     pub fn new(gpu: Gpu, world: &WorldParams) -> anyhow::Result<GpuSea> {
+        let all: Vec<BandChoice> = world.layout()?.iter().map(|s| BandChoice { index: s.index, n: s.n }).collect();
+        GpuSea::with_bands(gpu, world, &all, true)
+    }
+
+    /// Uploads the chosen bands at their sizes (a plan's; see
+    /// `swell_shared::sea::BandChoice`), with foam on or off.
+    pub fn with_bands(gpu: Gpu, world: &WorldParams, choices: &[BandChoice], foam_on: bool) -> anyhow::Result<GpuSea> {
+        anyhow::ensure!(!choices.is_empty(), "the GPU sea needs at least one band");
         let device = &gpu.device;
         let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
             label: Some("sea_cascade"),
@@ -168,7 +197,7 @@ impl GpuSea {
         let (evolve, rows, cols, foam) =
             (pipeline("evolve"), pipeline("fft_rows"), pipeline("fft_cols"), pipeline("foam"));
         let mut bands = Vec::new();
-        for spec in world.layout()? {
+        for spec in band_specs(world, choices)? {
             anyhow::ensure!(spec.n <= 512, "band {} has N = {}: the GPU path takes N <= 512", spec.index, spec.n);
             let n = spec.n;
             let mut modes = vec![Mode::zeroed(); n * n];
@@ -255,7 +284,14 @@ impl GpuSea {
             cols,
             foam,
             foam_params: FoamParams::default(),
+            foam_enabled: foam_on,
+            counters: Default::default(),
         })
+    }
+
+    /// The work recorded so far.
+    pub fn counters(&self) -> GpuCounters {
+        self.counters.get()
     }
 
     /// The adapter's description.
@@ -313,7 +349,13 @@ impl GpuSea {
             pass.dispatch_workgroups(n, 4, 1);
             pass.set_pipeline(&self.cols);
             pass.dispatch_workgroups(n, 4, 1);
-            if foam_dt.is_some_and(|dt| dt > 0.0 && dt.is_finite()) {
+            let mut c = self.counters.get();
+            c.band_updates += 1;
+            c.cascade_transforms += 4;
+            let foam = self.foam_enabled && foam_dt.is_some_and(|dt| dt > 0.0 && dt.is_finite());
+            c.foam_passes += u64::from(foam);
+            self.counters.set(c);
+            if foam {
                 pass.set_pipeline(&self.foam);
                 pass.dispatch_workgroups(n.div_ceil(8), n.div_ceil(8), 1);
                 drop(pass);

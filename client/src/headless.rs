@@ -153,7 +153,12 @@ pub async fn run(opts: HeadlessOptions) -> anyhow::Result<serde_json::Value> {
         l.ship = welcome.your_ship;
         l.buffer = InterpBuffer::new((1e6 / welcome.server_tick_hz).round() as i64);
     }
-    let mut sea = SeaState::new(world)?;
+    // The server's snapshots carry the heights of the bands it computes: check on those.
+    let mut sea = if welcome.sea_bands.is_empty() {
+        SeaState::new(world)?
+    } else {
+        SeaState::with_bands(world, &welcome.sea_bands)?
+    };
     let true_offset_ms = opts.clock_skew_ms;
     let mut sync = ClockSync::new();
     let mut stats = Stats::default();
@@ -280,6 +285,16 @@ pub async fn run(opts: HeadlessOptions) -> anyhow::Result<serde_json::Value> {
             "interp_checks": stats.interp_checks,
             "decode_errors": stats.decode_errors,
             "server_shutdown": shutdown,
+            "sea_bands": sea.band_choices(),
+            // What this client ran: its CPU check sea's transforms; it draws nothing, so no
+            // foam, spray or eWave (fields the renderer's counters share).
+            "counters": {
+                "cascade_transforms": sea.counters().transforms,
+                "band_updates": sea.counters().band_updates,
+                "foam_passes": 0,
+                "spray_passes": 0,
+                "ewave_steps": 0,
+            },
         }
     }))
 }

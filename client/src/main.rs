@@ -53,6 +53,10 @@ struct Cli {
     /// With --offscreen: render this many more frames and report the frame time.
     #[arg(long)]
     bench_frames: Option<u32>,
+    /// With --offscreen: draw everything (every band at the scene's sizes, foam) instead of
+    /// the planner's client plan for the view.
+    #[arg(long)]
+    full: bool,
     /// Close the window after this many frames.
     #[arg(long)]
     frames: Option<u64>,
@@ -200,9 +204,21 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                     })
                 })
                 .collect();
-            let (rgba, adapter, frame_ms) = render::render_offscreen(
+            let plan = if cli.full {
+                swell_shared::planner::RolePlan::full(&scene.world, swell_shared::planner::Role::Client)?
+            } else {
+                let v = swell_shared::planner::ClientView {
+                    eye_height_m: view.camera[2],
+                    pitch_rad: view.pitch,
+                    fov_y_rad: view.fov_y,
+                    height_px: size.1,
+                };
+                swell_shared::planner::plan_scene(&scene, &v)?.client
+            };
+            let (rgba, adapter, frame_ms, counters) = render::render_offscreen(
                 gpu::Gpu::new()?,
                 &scene.world,
+                &plan,
                 &ships,
                 t,
                 &view,
@@ -212,7 +228,13 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             render::write_png(&out, &rgba, size)?;
             eprintln!("swell-client: {} ({}x{}) on {adapter}", out.display(), cli.width, cli.height);
             if let Some(n) = cli.bench_frames {
-                let v = serde_json::json!({ "adapter": adapter, "width": size.0, "height": size.1, "frames": n, "frame_ms": frame_ms, "gpu_pass_ms": null });
+                let v = serde_json::json!({
+                    "adapter": adapter, "width": size.0, "height": size.1, "frames": n, "frame_ms": frame_ms,
+                    "gpu_pass_ms": null, "full": cli.full, "bands": plan.bands, "foam": plan.foam,
+                    "roughness_bands": plan.roughness_bands().iter().map(|b| b.0).collect::<Vec<_>>(),
+                    // Everything the command ran: 30 foam warm-up steps, the frame, the bench frames.
+                    "counters": counters,
+                });
                 if cli.json {
                     println!("{v}");
                 } else {
@@ -253,6 +275,7 @@ fn local(frames: Option<u64>, json: bool) -> anyhow::Result<()> {
         port_file: Some(port_file.clone()),
         cert_out: Some(cert.clone()),
         clock: None,
+        full: false,
     };
     std::thread::spawn(move || {
         let rt =

@@ -7,7 +7,9 @@ use glam::{Mat4, Vec3};
 use swell_shared::{WorldParams, WorldTime};
 use wgpu::util::DeviceExt;
 
-use crate::gpu::{Gpu, GpuSea};
+use swell_shared::planner::{Role, RolePlan};
+
+use crate::gpu::{Gpu, GpuCounters, GpuSea};
 
 /// The render shader's source (validated by naga in `cargo test`).
 pub const SEA_RENDER_WGSL: &str = include_str!("../../shaders/sea_render.wgsl");
@@ -169,9 +171,22 @@ fn depth_view(device: &wgpu::Device, (w, h): (u32, u32)) -> wgpu::TextureView {
 }
 
 impl SeaRenderer {
-    /// A renderer of `world`'s sea into targets of `format` and `size`.
+    /// A renderer of `world`'s sea into targets of `format` and `size`: every band, foam on.
     pub fn new(gpu: Gpu, world: &WorldParams, format: wgpu::TextureFormat, size: (u32, u32)) -> anyhow::Result<Self> {
-        let sea = GpuSea::new(gpu, world)?;
+        Self::with_plan(gpu, world, &RolePlan::full(world, Role::Client)?, format, size)
+    }
+
+    /// A renderer that runs a client plan (`swell_shared::planner`): its bands at their
+    /// sizes, foam only if planned; bands planned as roughness enter the lighting by their
+    /// slope moments alone, as the shader treats any band below the pixel footprint.
+    pub fn with_plan(
+        gpu: Gpu,
+        world: &WorldParams,
+        plan: &RolePlan,
+        format: wgpu::TextureFormat,
+        size: (u32, u32),
+    ) -> anyhow::Result<Self> {
+        let sea = GpuSea::with_bands(gpu, world, &plan.bands, plan.foam)?;
         let device = &sea.gpu.device;
         let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
             label: Some("sea_render"),
@@ -339,6 +354,10 @@ impl SeaRenderer {
                 slope_var: [b.slope_var[0], b.slope_var[1], b.slope_var[2], 0.0],
             };
         }
+        // Roughness-only bands: disabled slots (no fields) that keep their slope moments.
+        for (slot, (_, m)) in (sea.bands.len()..4).zip(plan.roughness_bands()) {
+            uniform.bands[slot].slope_var = [m[0] as f32, m[1] as f32, m[2] as f32, 0.0];
+        }
         Ok(SeaRenderer {
             sea,
             frame,
@@ -372,6 +391,11 @@ impl SeaRenderer {
     /// The adapter's description.
     pub fn adapter(&self) -> &str {
         self.sea.adapter()
+    }
+
+    /// The GPU work recorded so far.
+    pub fn counters(&self) -> GpuCounters {
+        self.sea.counters()
     }
 
     /// Resizes the depth buffer.
@@ -480,20 +504,23 @@ impl SeaRenderer {
     }
 }
 
-/// Renders one frame offscreen and returns it as RGBA8 (sRGB) rows, top to bottom, with the
-/// adapter's name; then, when `bench_frames > 0`, renders that many more frames (each a
-/// sea evaluation and a draw, waited for) and returns their mean wall time in ms.
+/// Renders one frame of `plan` offscreen and returns it as RGBA8 (sRGB) rows, top to bottom,
+/// with the adapter's name; then, when `bench_frames > 0`, renders that many more frames (each
+/// a sea evaluation and a draw, waited for) and returns their mean wall time in ms; and the
+/// GPU work recorded over the whole command.
+#[allow(clippy::too_many_arguments)]
 pub fn render_offscreen(
     gpu: Gpu,
     world: &WorldParams,
+    plan: &RolePlan,
     ships: &[ShipDraw],
     t: WorldTime,
     view: &View,
     (w, h): (u32, u32),
     bench_frames: u32,
-) -> anyhow::Result<(Vec<u8>, String, Option<f64>)> {
+) -> anyhow::Result<(Vec<u8>, String, Option<f64>, GpuCounters)> {
     let format = wgpu::TextureFormat::Rgba8UnormSrgb;
-    let mut r = SeaRenderer::new(gpu, world, format, (w, h))?;
+    let mut r = SeaRenderer::with_plan(gpu, world, plan, format, (w, h))?;
     r.update(view);
     r.set_ships(ships);
     // Foam has memory: grow it over the 3 s before the frame, in fixed steps, so the frame
@@ -547,7 +574,7 @@ pub fn render_offscreen(
         }
         frame_ms = Some(started.elapsed().as_secs_f64() * 1e3 / f64::from(bench_frames));
     }
-    Ok((rgba, r.adapter().to_string(), frame_ms))
+    Ok((rgba, r.adapter().to_string(), frame_ms, r.counters()))
 }
 
 /// Writes RGBA8 pixels as a PNG.

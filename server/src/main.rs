@@ -1,9 +1,10 @@
 //! `swell-server`: the Swell dedicated server.
 //!
 //! - `swell-server [--scene SCENE] [--bind ADDR:PORT] [--tick-hz HZ] [--port-file FILE]
-//!   [--cert-out FILE] [--duration S] [--json]` serves the world of a scene over QUIC: the sea
+//!   [--cert-out FILE] [--duration S] [--json] [--full]` serves the world of a scene over QUIC: the sea
 //!   and the ships it owns, posed by plane-fit buoyancy, at a low tick rate.
-//! - `swell-server plan SCENE [--json]` prints the resolved sea of a scene.
+//! - `swell-server plan SCENE [--json]` prints the resolved sea of a scene and the planner's
+//!   decisions for the server and a client. The server runs its plan unless `--full`.
 
 use std::net::SocketAddr;
 use std::path::PathBuf;
@@ -54,6 +55,9 @@ struct RunArgs {
     /// Print one JSON status object per second on stdout.
     #[arg(long)]
     json: bool,
+    /// Compute everything (every band at the scene's sizes) instead of the planner's plan.
+    #[arg(long)]
+    full: bool,
 }
 
 #[derive(Subcommand, Debug)]
@@ -122,6 +126,7 @@ fn run(args: RunArgs) -> anyhow::Result<()> {
         port_file: args.port_file,
         cert_out: args.cert_out,
         clock: None,
+        full: args.full,
     };
     let runtime = tokio::runtime::Builder::new_multi_thread().worker_threads(2).enable_all().build()?;
     runtime.block_on(serve(opts))

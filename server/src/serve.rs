@@ -51,6 +51,9 @@ pub struct ServerOptions {
     /// The world clock to serve (default: a new one reading `start_time` now). A client that
     /// embeds the server passes its own, so both read the same world time.
     pub clock: Option<ServerClock>,
+    /// Compute everything (every band at the scene's sizes) instead of the planner's server
+    /// plan.
+    pub full: bool,
 }
 
 /// A connected client, as the tick loop sees it.
@@ -96,7 +99,18 @@ pub async fn serve(opts: ServerOptions) -> anyhow::Result<()> {
     info!(%addr, cert = %cert_path.display(), sha256 = %tls::fingerprint(cert.as_ref()), "listening; clients trust the certificate with --cert");
 
     let clock = opts.clock.unwrap_or_else(|| ServerClock::new(opts.start_time));
-    let sim = Simulation::new(&opts.scene, opts.start_time)?;
+    let sim = if opts.full {
+        Simulation::full(&opts.scene, opts.start_time)?
+    } else {
+        Simulation::new(&opts.scene, opts.start_time)?
+    };
+    let sea_bands = sim.sea_bands();
+    if opts.json {
+        let bands: Vec<_> = sea_bands.iter().map(|b| serde_json::json!({ "index": b.index, "n": b.n })).collect();
+        let features: Vec<_> =
+            sim.plan().features.iter().map(|f| serde_json::json!({ "name": f.name, "enabled": f.enabled })).collect();
+        println!("{}", serde_json::json!({ "plan": { "full": opts.full, "bands": bands, "features": features } }));
+    }
     let state: State = Arc::new(Mutex::new(Shared { sim, clients: HashMap::new(), tokens: HashMap::new() }));
     let world_toml = scene::world_to_toml(&opts.scene.world)?;
     let (stop_tx, stop_rx) = watch::channel(false);
@@ -105,7 +119,7 @@ pub async fn serve(opts: ServerOptions) -> anyhow::Result<()> {
     let live = Arc::new(AtomicUsize::new(0));
     let acceptor = {
         let (endpoint, state, stop, live) = (endpoint.clone(), state.clone(), stop_rx.clone(), live.clone());
-        let welcome = WelcomeTemplate { world_toml, seed: opts.scene.world.seed, tick_hz: opts.tick_hz };
+        let welcome = WelcomeTemplate { world_toml, seed: opts.scene.world.seed, tick_hz: opts.tick_hz, sea_bands };
         tokio::spawn(accept_loop(endpoint, state, clock, welcome, stop, live))
     };
     let reason = tick_loop(&opts, &state, clock, stop_rx.clone()).await;
@@ -136,6 +150,7 @@ struct WelcomeTemplate {
     world_toml: String,
     seed: u64,
     tick_hz: f64,
+    sea_bands: Vec<swell_shared::sea::BandChoice>,
 }
 
 async fn accept_loop(
@@ -220,6 +235,7 @@ async fn connection(
             your_ship: ship,
             resume_token: token,
             server_time_us: clock.now().as_micros(),
+            sea_bands: welcome.sea_bands,
         }),
     )
     .await?;

@@ -2,7 +2,9 @@
 
 use swell_shared::buoyancy::{Ship, ShipClass, ShipInput, Wind};
 use swell_shared::net::protocol::{ShipState, Snapshot};
+use swell_shared::planner::{self, Role, RolePlan};
 use swell_shared::scene::Scene;
+use swell_shared::sea::BandChoice;
 use swell_shared::surface::WaterSurface;
 use swell_shared::{SeaState, WorldTime};
 
@@ -19,21 +21,31 @@ pub struct ShipEntity {
     pub sea_height_m: f64,
 }
 
-/// Counters of the work done, for logs and plans.
+/// Counters of the work done, for logs and plans: what actually ran, so a test can prove
+/// that work the plan leaves out runs zero times.
 #[derive(Debug, Default, Clone, Copy, serde::Serialize)]
 pub struct WorkCounters {
     /// Ticks run.
     pub ticks: u64,
     /// Sea evaluations (one per tick with ships).
     pub sea_updates: u64,
+    /// Band evaluations (one evolution and four 2D transforms each).
+    pub band_updates: u64,
+    /// 2D inverse transforms of the cascades.
+    pub cascade_transforms: u64,
     /// Plane fits (one per ship per tick).
     pub buoyancy_fits: u64,
+    /// Foam passes (a server draws nothing: always 0).
+    pub foam_passes: u64,
+    /// eWave steps (wakes are a client picture: always 0 on a server).
+    pub ewave_steps: u64,
 }
 
 /// The authoritative world of one server.
 #[derive(Debug)]
 pub struct Simulation {
     sea: SeaState,
+    plan: RolePlan,
     ships: Vec<ShipEntity>,
     classes: Vec<ShipClass>,
     wind: Wind,
@@ -44,14 +56,28 @@ pub struct Simulation {
 }
 
 impl Simulation {
-    /// Builds the world of a validated scene at world time `start`.
+    /// Builds the world of a validated scene at world time `start`, computing what the
+    /// planner says the server needs ([`swell_shared::planner`]).
     pub fn new(scene: &Scene, start: WorldTime) -> anyhow::Result<Self> {
-        let sea = SeaState::new(scene.world.clone())?;
+        let plan = planner::plan_scene(scene, &planner::ClientView::default())?.server;
+        Self::with_plan(scene, start, plan)
+    }
+
+    /// Builds the world of a validated scene computing everything: every band at the
+    /// scene's sizes (what `--full` runs, the reference of the plan's agreement).
+    pub fn full(scene: &Scene, start: WorldTime) -> anyhow::Result<Self> {
+        Self::with_plan(scene, start, RolePlan::full(&scene.world, Role::Server)?)
+    }
+
+    /// Builds the world of a validated scene running `plan` (a server plan).
+    pub fn with_plan(scene: &Scene, start: WorldTime, plan: RolePlan) -> anyhow::Result<Self> {
+        let sea = SeaState::with_bands(scene.world.clone(), &plan.bands)?;
         // Ships sail in the local wind: the first spectrum's (the wind sea).
         let w = &scene.world.spectra[0];
         let wind = Wind { speed: w.wind_speed_mps, dir: w.wind_dir_rad };
         let mut sim = Simulation {
             sea,
+            plan,
             ships: Vec::new(),
             classes: scene.ship_classes.clone(),
             wind,
@@ -117,6 +143,9 @@ impl Simulation {
         }
         self.sea.update(t);
         self.counters.sea_updates += 1;
+        let sea = self.sea.counters();
+        self.counters.band_updates = sea.band_updates;
+        self.counters.cascade_transforms = sea.transforms;
         let secs = t.as_secs_f64();
         for s in &mut self.ships {
             s.ship.step(dt, s.input, self.wind, &self.sea, secs);
@@ -172,6 +201,21 @@ impl Simulation {
     pub fn counters(&self) -> WorkCounters {
         self.counters
     }
+
+    /// The plan this server runs.
+    pub fn plan(&self) -> &RolePlan {
+        &self.plan
+    }
+
+    /// The bands the server computes and their sizes (sent in the Welcome).
+    pub fn sea_bands(&self) -> Vec<BandChoice> {
+        self.sea.band_choices()
+    }
+
+    /// The server's sea.
+    pub fn sea(&self) -> &SeaState {
+        &self.sea
+    }
 }
 
 /// The water height under `(x, y)` as every process computes it for the snapshots' check:
@@ -180,14 +224,7 @@ pub fn sea_height(sea: &SeaState, x: f64, y: f64) -> f64 {
     sea.water_height(x, y)
 }
 
+/// The default player class, the one the planner plans a ship-less scene's bands for.
 fn default_class() -> ShipClass {
-    ShipClass {
-        name: "sloop".into(),
-        length_m: 18.0,
-        beam_m: 5.5,
-        draft_m: 2.0,
-        mass_kg: 60_000.0,
-        block_coefficient: 0.45,
-        layout: swell_shared::buoyancy::SampleLayout::Grid { along: 4, across: 2 },
-    }
+    planner::default_player_class()
 }

@@ -11,7 +11,8 @@
 //! - [`sea`], [`sample`], [`height`]: queries at world points — displacement, slopes, slope
 //!   moments, Jacobian, and the water height under a point by inverting the displacement.
 //! - [`oracle`]: a direct `f64` sum over every component, the tests' reference.
-//! - [`scene`], [`plan`]: scene files and the resolved plan of a sea.
+//! - [`scene`], [`plan`], [`planner`]: scene files, the resolved plan of a sea, and the
+//!   planner that decides the least work a server and a client need to reproduce a scene.
 //!
 //! This crate has no sockets, no clocks, no threads of its own and no GPU: time always
 //! arrives as an argument.
@@ -33,6 +34,7 @@ pub mod height;
 pub mod net;
 pub mod oracle;
 pub mod plan;
+pub mod planner;
 pub mod sample;
 pub mod scene;
 pub mod sea;

@@ -5,6 +5,7 @@ use serde::Serialize;
 use serde_json::{json, Value};
 
 use crate::dispersion;
+use crate::planner::{plan_scene, Agreement, ClientView, Feature, PlanError, RolePlan};
 use crate::scene::Scene;
 use crate::sea::SeaState;
 use crate::spectrum::{integrate_log, peak_frequency, Jonswap};
@@ -88,6 +89,28 @@ pub struct SeaPlan {
     pub peak_period_s: Option<f64>,
     /// Peak wavelength at the scene's depth, m (null for a flat sea).
     pub peak_wavelength_m: Option<f64>,
+    /// The planner's decisions for the server and for a client (a scene's plan only).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub features: Option<RoleFeatures>,
+    /// The server's bands, sizes and decisions (a scene's plan only).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub server: Option<RolePlan>,
+    /// A client's bands, sizes and decisions, for the planner's default view (a scene's
+    /// plan only).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub client: Option<RolePlan>,
+    /// How the two roles agree and the errors the plan states (a scene's plan only).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub agreement: Option<Agreement>,
+}
+
+/// The planner's feature lists of both roles.
+#[derive(Debug, Clone, Serialize)]
+pub struct RoleFeatures {
+    /// The server's.
+    pub server: Vec<Feature>,
+    /// A client's.
+    pub client: Vec<Feature>,
 }
 
 fn spreading_value(s: &Spreading) -> Value {
@@ -158,12 +181,23 @@ pub fn sea_plan(name: &str, world: &WorldParams) -> Result<SeaPlan, crate::bands
         bands,
         peak_period_s: peak.map(|w| std::f64::consts::TAU / w),
         peak_wavelength_m: peak.map(|w| std::f64::consts::TAU / dispersion::wavenumber(w, depth)),
+        features: None,
+        server: None,
+        client: None,
+        agreement: None,
     })
 }
 
-/// The plan of a scene.
-pub fn scene_plan(scene: &Scene) -> Result<SeaPlan, crate::bands::BandError> {
-    sea_plan(&scene.name, &scene.world)
+/// The plan of a scene: the resolved sea, and the planner's decisions for the server and
+/// for a client with the default view ([`ClientView::default`]).
+pub fn scene_plan(scene: &Scene) -> Result<SeaPlan, PlanError> {
+    let mut plan = sea_plan(&scene.name, &scene.world)?;
+    let p = plan_scene(scene, &ClientView::default())?;
+    plan.features = Some(RoleFeatures { server: p.server.features.clone(), client: p.client.features.clone() });
+    plan.server = Some(p.server);
+    plan.client = Some(p.client);
+    plan.agreement = Some(p.agreement);
+    Ok(plan)
 }
 
 fn opt(v: Option<f64>, digits: usize) -> String {
@@ -229,6 +263,18 @@ impl SeaPlan {
                 b.variance_expected_m2,
                 b.variance_realized_m2
             );
+        }
+        if let (Some(server), Some(client), Some(agreement)) = (&self.server, &self.client, &self.agreement) {
+            for r in [server, client] {
+                let bands: Vec<String> = r.bands.iter().map(|b| format!("{}@{}", b.index, b.n)).collect();
+                let _ = writeln!(s, "\n{:?} plan: bands {}", r.role, bands.join(" "));
+                for f in &r.features {
+                    let on = if f.enabled { "on" } else { "off" };
+                    let saved = 100.0 * f.cost_saved.relative;
+                    let _ = writeln!(s, "  {:<8} {on:<3} saves {saved:>5.1}%  {}", f.name, f.reason);
+                }
+            }
+            let _ = writeln!(s, "\nagreement: {}", agreement.statement);
         }
         s
     }

@@ -20,6 +20,8 @@
 //! largest_patch_m = 1024.0
 //! ratio = 5.23
 //! n = 128                # or [256, 128, 128, 64]
+//! [interactive]          # optional
+//! explosions = true      # the scene has cannon fire or other explosion events
 //! ```
 //!
 //! Unknown keys are errors. Every invalid value gives a [`SceneError`] that names the field
@@ -60,6 +62,18 @@ impl ShipSpawn {
     }
 }
 
+/// What interactive wave sources a scene declares beyond its ships (the `[interactive]`
+/// table). Moving hulls are always sources; explosions (cannon fire, shell splashes) are
+/// events that a scene either has or does not, and the planner runs a client's eWave grid
+/// only when there is a source of either kind.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Interactive {
+    /// The scene has explosion events (default false).
+    #[serde(default)]
+    pub explosions: bool,
+}
+
 /// A scene: a named world.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -77,6 +91,9 @@ pub struct Scene {
     /// Ships present at start.
     #[serde(default)]
     pub ships: Vec<ShipSpawn>,
+    /// Interactive wave sources beyond the ships.
+    #[serde(default)]
+    pub interactive: Interactive,
 }
 
 impl Scene {

@@ -5,7 +5,9 @@
 //! `E[x^2] = E1[x^2] + E2[x^2] + 2 E1[x] E2[x]` (and `E[xy] = E1[xy] + E2[xy] + E1[x] E2[y] +
 //! E1[y] E2[x]`), which keeps them linear under filtering.
 
-use crate::bands::BandError;
+use serde::{Deserialize, Serialize};
+
+use crate::bands::{BandError, BandSpec};
 use crate::cascade::{BandFields, Cascade};
 use crate::height::{self, DisplacedSurface, HeightMethod, HeightQuery};
 use crate::sample::{Filter, Stencil};
@@ -39,6 +41,42 @@ pub struct SeaCounters {
     pub transforms: u64,
 }
 
+/// One band a sea computes, and the FFT size it computes it at.
+///
+/// The band keeps its scene ring (`k_min..k_max` of the scene's layout) whatever `n` is, and
+/// every mode keeps its `h0` (the hash is keyed by band and integer wavenumber, not by `n`):
+/// a smaller `n` samples the same waves on a coarser grid, less the ring's modes that fall
+/// outside its `|m|, |n| < n/2` square. So two processes that compute a band at different
+/// sizes still compute the same sea up to interpolation and those truncated modes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub struct BandChoice {
+    /// Band index in the scene's layout.
+    pub index: usize,
+    /// FFT size (a power of two, 16 to 1024).
+    pub n: usize,
+}
+
+/// The specs of a subset of `world`'s bands at the chosen sizes: each band's ring is the
+/// scene's, its grid `choice.n`. Choices must name distinct bands in ascending order.
+pub fn band_specs(world: &WorldParams, choices: &[BandChoice]) -> Result<Vec<BandSpec>, BandError> {
+    let layout = world.layout()?;
+    let err = |field, value: String, reason: String| Err(BandError { field, value, reason });
+    let mut specs = Vec::with_capacity(choices.len());
+    for (i, c) in choices.iter().enumerate() {
+        let Some(spec) = layout.get(c.index) else {
+            return err("index", c.index.to_string(), format!("names no band (the scene has {})", layout.len()));
+        };
+        if i > 0 && choices[i - 1].index >= c.index {
+            return err("index", c.index.to_string(), "bands must be distinct and in ascending order".into());
+        }
+        if !(c.n.is_power_of_two() && (16..=1024).contains(&c.n)) {
+            return err("n", c.n.to_string(), "must be a power of two from 16 to 1024".into());
+        }
+        specs.push(BandSpec { n: c.n, ..*spec });
+    }
+    Ok(specs)
+}
+
 /// The sea at one world time.
 #[derive(Debug)]
 pub struct SeaState {
@@ -54,9 +92,26 @@ impl SeaState {
     /// Builds the cascades of `world` (drawing every `h0`). Not yet evaluated.
     pub fn new(world: WorldParams) -> Result<Self, BandError> {
         let specs = world.layout()?;
+        Ok(Self::from_specs(world, &specs))
+    }
+
+    /// Builds the cascades of a subset of `world`'s bands at the given sizes (see
+    /// [`BandChoice`]); what a planned server or client computes. An empty subset is a flat
+    /// sea that costs nothing to update.
+    pub fn with_bands(world: WorldParams, choices: &[BandChoice]) -> Result<Self, BandError> {
+        let specs = band_specs(&world, choices)?;
+        Ok(Self::from_specs(world, &specs))
+    }
+
+    fn from_specs(world: WorldParams, specs: &[BandSpec]) -> Self {
         let cascades: Vec<Cascade> = specs.iter().map(|s| Cascade::new(&world, *s)).collect();
         let fields = cascades.iter().map(Cascade::new_fields).collect();
-        Ok(SeaState { world, cascades, fields, time: None, filter: Filter::Bilinear, counters: SeaCounters::default() })
+        SeaState { world, cascades, fields, time: None, filter: Filter::Bilinear, counters: SeaCounters::default() }
+    }
+
+    /// The bands this sea computes, with their sizes.
+    pub fn band_choices(&self) -> Vec<BandChoice> {
+        self.cascades.iter().map(|c| BandChoice { index: c.spec().index, n: c.spec().n }).collect()
     }
 
     /// Builds and evaluates at `t`.

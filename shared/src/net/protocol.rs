@@ -56,6 +56,11 @@ pub struct Welcome {
     pub resume_token: u64,
     /// Server world time (us) when the Welcome was sent.
     pub server_time_us: i64,
+    /// The bands the server computes and their FFT sizes (its plan; see
+    /// `swell_shared::planner`): the sea heights in its snapshots are the heights of these
+    /// bands, so a client checks them on the same bands. Empty: every band at the scene's
+    /// sizes.
+    pub sea_bands: Vec<crate::sea::BandChoice>,
 }
 
 /// Clock-sync request (datagram).

@@ -118,6 +118,25 @@ fn welcome_tick_rate_checked() {
 }
 
 #[test]
+fn welcome_bands_checked() {
+    use crate::sea::BandChoice;
+    let ServerMessage::Welcome(w) = server_messages().remove(0) else { unreachable!() };
+    assert!(w.validate().is_ok());
+    let b = |index, n| BandChoice { index, n };
+    for (bands, field) in [
+        (vec![b(0, 100)], "sea_bands[0].n"),
+        (vec![b(0, 8)], "sea_bands[0].n"),
+        (vec![b(1, 64), b(1, 64)], "sea_bands[1].index"),
+        (vec![b(2, 64), b(1, 64)], "sea_bands[1].index"),
+        (vec![b(7, 64)], "sea_bands[0].index"),
+        (vec![b(0, 64); 5], "sea_bands"),
+    ] {
+        let err = Welcome { sea_bands: bands.clone(), ..w.clone() }.validate().unwrap_err();
+        assert!(err.to_string().starts_with(field), "{bands:?}: {err}");
+    }
+}
+
+#[test]
 fn version_mismatch_detected() {
     let mut hello = ClientHello { protocol_version: PROTOCOL_VERSION, client_name: "a".into(), resume_token: None };
     check_version(&hello).unwrap();

@@ -75,6 +75,7 @@ pub fn server_messages() -> Vec<ServerMessage> {
             your_ship: 5,
             resume_token: 99,
             server_time_us: 10_000_000,
+            sea_bands: vec![crate::sea::BandChoice { index: 0, n: 128 }, crate::sea::BandChoice { index: 2, n: 32 }],
         }),
         ServerMessage::Rejected { reason: "version".into() },
         ServerMessage::Pong(ClockPong { seq: 9, client_send_us: 1, server_recv_us: 2, server_send_us: 3 }),

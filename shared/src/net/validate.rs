@@ -152,7 +152,23 @@ impl Validate for Welcome {
         float(hz, self.server_tick_hz, f64::MIN_POSITIVE, MAX_TICK_HZ)?;
         string("world_toml", &self.world_toml, MAX_WORLD_TOML_BYTES)?;
         time("epoch_unix_us", self.epoch_unix_us)?;
-        time("server_time_us", self.server_time_us)
+        time("server_time_us", self.server_time_us)?;
+        if self.sea_bands.len() > 4 {
+            return Err(ValidationError::TooMany { field: "sea_bands".into(), len: self.sea_bands.len(), max: 4 });
+        }
+        for (i, b) in self.sea_bands.iter().enumerate() {
+            // Bands 0 to 3, distinct and ascending; sizes powers of two from 16 to 1024.
+            if b.index > 3 || (i > 0 && self.sea_bands[i - 1].index >= b.index) {
+                return Err(ValidationError::OutOfRange {
+                    field: format!("sea_bands[{i}].index"),
+                    value: b.index as f64,
+                });
+            }
+            if !(b.n.is_power_of_two() && (16..=1024).contains(&b.n)) {
+                return Err(ValidationError::OutOfRange { field: format!("sea_bands[{i}].n"), value: b.n as f64 });
+            }
+        }
+        Ok(())
     }
 }
 
