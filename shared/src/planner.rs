@@ -100,8 +100,11 @@ pub const UNRESOLVED_MIP: f64 = 4.0;
 /// a hull's samples are symmetric under a half turn in the variance.
 pub const HEADINGS: usize = 8;
 
-/// Pointwise bounds the plan states are this many RMS (a Gaussian 4-sigma: 6e-5 of points).
-pub const BOUND_SIGMAS: f64 = 4.0;
+/// Pointwise bounds the plan states are this many RMS. A bilinear error is a scale mixture of
+/// Gaussians: its size follows the weight product `u (1 - u)` of the cell position, which
+/// peaks at 1/4 against an RMS of `1/sqrt(30)`, 1.37 times higher; four sigma of the widest
+/// member (6e-5 of points) is 5.5 RMS.
+pub const BOUND_SIGMAS: f64 = 5.5;
 
 /// Mean absolute error per channel (0-255) allowed between a planned and a full offscreen
 /// frame: the golden tests' bound (`client/tests/golden.rs`), the size of another driver's
