@@ -184,3 +184,82 @@ fn ewave_report_exports_a_field_and_its_figures() {
     assert_eq!(bad.status.code(), Some(2));
     assert!(util::stderr(&bad).contains("tsunami"));
 }
+
+#[test]
+fn plan_json_states_each_role_and_four_scenes_plan_differently() {
+    let mut seen = std::collections::BTreeSet::new();
+    for name in ["calm_lake", "open_ocean", "storm", "harbor_battle"] {
+        let out = util::run("swell-server", &["plan", util::scene(name).to_str().unwrap(), "--json"]);
+        assert!(out.status.success(), "{name}: {}", util::stderr(&out));
+        let v: Value = serde_json::from_str(util::stdout(&out).trim()).unwrap();
+        let mut signature = String::new();
+        for role in ["server", "client"] {
+            let features = v["features"][role].as_array().unwrap_or_else(|| panic!("{name}: no features.{role}"));
+            assert_eq!(features.len(), 9, "{name} {role}: {features:?}");
+            for f in features {
+                assert!(f["name"].is_string() && f["enabled"].is_boolean() && f["reason"].is_string(), "{f}");
+                let c = &f["cost_saved"];
+                assert!(c["transforms"].is_u64() && (0.0..=1.0).contains(&c["relative"].as_f64().unwrap()), "{f}");
+            }
+            let bands = v[role]["bands"].as_array().unwrap();
+            for b in bands {
+                assert!(b["index"].as_u64().unwrap() < 4 && b["n"].as_u64().unwrap().is_power_of_two(), "{b}");
+            }
+            let on: Vec<&str> =
+                features.iter().filter(|f| f["enabled"] == true).map(|f| f["name"].as_str().unwrap()).collect();
+            signature += &format!("{role} {} {on:?}; ", v[role]["bands"]);
+            if name == "calm_lake" {
+                assert!(role == "client" || bands.len() <= 2, "{name} {role}: {bands:?}");
+                for off in ["foam", "spray", "ewave"] {
+                    assert!(!on.contains(&off), "{name} {role}: {off} is on");
+                }
+            }
+        }
+        assert!(v["agreement"]["server_height_rms_m"].is_number() && v["agreement"]["statement"].is_string());
+        assert!(seen.insert(signature.clone()), "{name} plans like another scene: {signature}");
+    }
+}
+
+/// The last status line of a server run with `args` (after `--json --bind 127.0.0.1:0`),
+/// and the plan line it prints first.
+fn server_run(args: &[&str]) -> (Value, Value) {
+    let mut all = vec!["--bind", "127.0.0.1:0", "--tick-hz", "10", "--json"];
+    all.extend_from_slice(args);
+    let out = util::run("swell-server", &all);
+    assert!(out.status.success(), "{}", util::stderr(&out));
+    let lines: Vec<Value> = util::stdout(&out).lines().skip(1).map(|l| serde_json::from_str(l).unwrap()).collect();
+    let plan = lines.iter().find(|l| l.get("plan").is_some()).expect("a plan line")["plan"].clone();
+    (lines.last().expect("a status line").clone(), plan)
+}
+
+#[test]
+fn server_counters_prove_that_disabled_work_does_not_run() {
+    // The calm lake has no ships: no sea evaluation, no transforms, no fits.
+    let lake = util::scene("calm_lake");
+    let (last, plan) = server_run(&["--scene", lake.to_str().unwrap(), "--duration", "1.3"]);
+    let c = &last["counters"];
+    assert!(c["ticks"].as_u64().unwrap() >= 5, "{last}");
+    for k in ["sea_updates", "cascade_transforms", "buoyancy_fits", "foam_passes", "ewave_steps"] {
+        assert_eq!(c[k].as_u64(), Some(0), "calm lake {k}: {c}");
+    }
+    assert!(plan["bands"].as_array().unwrap().len() <= 2, "{plan}");
+    // The open ocean: the planned server transforms only its bands; --full all four.
+    let ocean = util::scene("open_ocean");
+    for full in [false, true] {
+        let mut args = vec!["--scene", ocean.to_str().unwrap(), "--duration", "1.3"];
+        if full {
+            args.push("--full");
+        }
+        let (last, plan) = server_run(&args);
+        let c = &last["counters"];
+        let bands = plan["bands"].as_array().unwrap().len() as u64;
+        assert_eq!(plan["full"], full);
+        assert!(if full { bands == 4 } else { bands < 4 }, "full {full}: {plan}");
+        let updates = c["sea_updates"].as_u64().unwrap();
+        assert!(updates >= 5, "{c}");
+        assert_eq!(c["band_updates"].as_u64().unwrap(), bands * updates, "{c}");
+        assert_eq!(c["cascade_transforms"].as_u64().unwrap(), 4 * bands * updates, "{c}");
+        assert_eq!(c["buoyancy_fits"].as_u64().unwrap(), 2 * c["ticks"].as_u64().unwrap(), "{c}");
+        assert_eq!((c["foam_passes"].as_u64(), c["ewave_steps"].as_u64()), (Some(0), Some(0)), "{c}");
+    }
+}

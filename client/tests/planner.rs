@@ -1,0 +1,110 @@
+//! The planned client against the full one on a real adapter (lavapipe in CI): for every
+//! shipped scene the offscreen frame of the planner's client plan is within the plan's
+//! stated mean error of the frame that computes everything, and the GPU counters prove that
+//! what the plan leaves out ran zero times.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use serde_json::Value;
+use swell_shared::planner::IMAGE_MEAN_ERROR;
+
+fn root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..")
+}
+
+/// RGBA8 pixels of a PNG (as `golden.rs` reads them).
+fn read_png(path: &Path) -> (Vec<u8>, u32, u32) {
+    let decoder = png::Decoder::new(std::io::BufReader::new(
+        std::fs::File::open(path).unwrap_or_else(|e| panic!("{}: {e}", path.display())),
+    ));
+    let mut reader = decoder.read_info().unwrap();
+    let mut buf = vec![0; reader.output_buffer_size()];
+    let info = reader.next_frame(&mut buf).unwrap();
+    assert_eq!(info.color_type, png::ColorType::Rgba, "{}", path.display());
+    buf.truncate(info.buffer_size());
+    (buf, info.width, info.height)
+}
+
+/// The golden tests' metric: mean absolute error per colour channel, 0-255.
+fn mean_error(a: &[u8], b: &[u8]) -> f64 {
+    let (sum, n) = a
+        .iter()
+        .zip(b)
+        .enumerate()
+        .filter(|(i, _)| i % 4 != 3)
+        .fold((0u64, 0u64), |(s, n), (_, (x, y))| (s + u64::from(x.abs_diff(*y)), n + 1));
+    sum as f64 / n as f64
+}
+
+/// Renders `scene` at the golden size with one bench frame; returns the pixels and the JSON.
+fn render(scene: &str, full: bool, time: &str) -> (Vec<u8>, Value) {
+    let out_png = std::env::temp_dir().join(format!("swell-plan-{scene}-{full}-{time}-{}.png", std::process::id()));
+    let mut cmd = Command::new(env!("CARGO_BIN_EXE_swell-client"));
+    cmd.args(["--offscreen", "--scene"])
+        .arg(root().join(format!("scenes/{scene}.toml")))
+        .args(["--time", time, "--width", "192", "--height", "108", "--sun-elevation-deg", "25"])
+        .args(["--bench-frames", "1", "--json", "--out"])
+        .arg(&out_png)
+        .env("XDG_RUNTIME_DIR", std::env::temp_dir());
+    if full {
+        cmd.arg("--full");
+    }
+    let out = cmd.output().unwrap();
+    assert!(
+        out.status.success(),
+        "offscreen render failed (is a Vulkan driver installed?): {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: Value = serde_json::from_str(String::from_utf8_lossy(&out.stdout).trim()).expect("one JSON object");
+    let (rgba, ..) = read_png(&out_png);
+    let _ = std::fs::remove_file(&out_png);
+    (rgba, v)
+}
+
+/// Frames the command encodes: 30 foam warm-up steps, the frame, one bench frame.
+const ENCODES: u64 = 32;
+
+#[test]
+fn planned_frames_match_full_frames_and_skip_what_the_plan_leaves_out() {
+    for scene in ["calm_lake", "open_ocean", "storm", "harbor_battle"] {
+        let (planned, p) = render(scene, false, "100");
+        let (full, f) = render(scene, true, "100");
+        let mean = mean_error(&planned, &full);
+        println!(
+            "{scene}: planned bands {} roughness {} foam {}; mean error {mean:.3}",
+            p["bands"], p["roughness_bands"], p["foam"]
+        );
+        assert!(
+            mean <= IMAGE_MEAN_ERROR,
+            "{scene}: planned frame is {mean:.3} from the full one (allowed {IMAGE_MEAN_ERROR})"
+        );
+        for (v, is_full) in [(&p, false), (&f, true)] {
+            let bands = v["bands"].as_array().unwrap().len() as u64;
+            let c = &v["counters"];
+            assert_eq!(v["full"], is_full);
+            assert_eq!(c["band_updates"].as_u64().unwrap(), ENCODES * bands, "{scene}: {v}");
+            assert_eq!(c["cascade_transforms"].as_u64().unwrap(), 4 * ENCODES * bands, "{scene}: {v}");
+            // Every encode but the first frame's own steps foam (the frame follows the warm-up).
+            let foam = if v["foam"] == true { ENCODES * bands } else { 0 };
+            assert_eq!(c["foam_passes"].as_u64().unwrap(), foam, "{scene}: {v}");
+            assert_eq!((c["spray_passes"].as_u64(), c["ewave_steps"].as_u64()), (Some(0), Some(0)), "{scene}: {v}");
+        }
+        assert_eq!(f["bands"].as_array().unwrap().len(), 4);
+        if scene == "calm_lake" {
+            // Two bands, no foam: half the transforms and no foam pass at all.
+            assert!(p["bands"].as_array().unwrap().len() <= 2 && p["foam"] == false, "{p}");
+            assert_eq!(p["counters"]["foam_passes"], 0);
+        }
+    }
+}
+
+#[test]
+fn the_image_metric_can_fail() {
+    // The calm lake's full frame two seconds later (its waves have moved on) is far outside
+    // the stated error of the planned frame at 100 s.
+    let (planned, _) = render("calm_lake", false, "100");
+    let (later, _) = render("calm_lake", true, "102");
+    let mean = mean_error(&planned, &later);
+    assert!(mean > 2.0 * IMAGE_MEAN_ERROR, "a different frame is within {mean:.3}: the metric cannot fail");
+}
