@@ -515,7 +515,8 @@ fn invert3(a: &[[f64; 3]; 3]) -> Option<[[f64; 3]; 3]> {
     };
     let det = a[0][0] * c(0, 0) + a[0][1] * c(0, 1) + a[0][2] * c(0, 2);
     let scale = a.iter().flatten().fold(0.0f64, |m, x| m.max(x.abs()));
-    if !(det.abs() > 1e-12 * scale * scale * scale) {
+    // Also refuses a NaN determinant.
+    if det.is_nan() || det.abs() <= 1e-12 * scale * scale * scale {
         return None;
     }
     let mut inv = [[0.0; 3]; 3];
