@@ -28,6 +28,7 @@ pub fn run(frames: Option<u64>, json: bool) -> anyhow::Result<()> {
         cert_out: Some(cert.clone()),
         clock: None,
         allow_world_edits: true,
+        full: false,
     };
     std::thread::spawn(move || {
         let rt =

@@ -61,6 +61,10 @@ struct Cli {
     /// With --offscreen: render this many more frames and report the frame time.
     #[arg(long)]
     bench_frames: Option<u32>,
+    /// With --offscreen: draw everything (every band at the scene's sizes, foam) instead of
+    /// the planner's client plan for the view.
+    #[arg(long)]
+    full: bool,
     /// Close the window after this many frames.
     #[arg(long)]
     frames: Option<u64>,
@@ -196,6 +200,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             sun_elevation_deg: cli.sun_elevation_deg,
             bench_frames: cli.bench_frames,
             json: cli.json,
+            full: cli.full,
         }),
         None if cli.connect.is_some() => {
             let connect = cli.connect.context("checked")?;

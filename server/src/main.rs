@@ -1,9 +1,10 @@
 //! `swell-server`: the Swell dedicated server.
 //!
 //! - `swell-server [--scene SCENE] [--bind ADDR:PORT] [--tick-hz HZ] [--port-file FILE]
-//!   [--cert-out FILE] [--duration S] [--json]` serves the world of a scene over QUIC: the sea
+//!   [--cert-out FILE] [--duration S] [--json] [--full]` serves the world of a scene over QUIC: the sea
 //!   and the ships it owns, posed by plane-fit buoyancy, at a low tick rate.
-//! - `swell-server plan SCENE [--json]` prints the resolved sea of a scene.
+//! - `swell-server plan SCENE [--json]` prints the resolved sea of a scene and the planner's
+//!   decisions for the server and a client. The server runs its plan unless `--full`.
 
 use std::net::SocketAddr;
 use std::path::PathBuf;
@@ -58,6 +59,9 @@ struct RunArgs {
     /// server: anyone who can connect could change everyone's sea.
     #[arg(long)]
     allow_world_edits: bool,
+    /// Compute everything (every band at the scene's sizes) instead of the planner's plan.
+    #[arg(long)]
+    full: bool,
 }
 
 #[derive(Subcommand, Debug)]
@@ -127,6 +131,7 @@ fn run(args: RunArgs) -> anyhow::Result<()> {
         cert_out: args.cert_out,
         clock: None,
         allow_world_edits: args.allow_world_edits,
+        full: args.full,
     };
     let runtime = tokio::runtime::Builder::new_multi_thread().worker_threads(2).enable_all().build()?;
     runtime.block_on(serve(opts))

@@ -22,9 +22,9 @@
 use serde::{Deserialize, Serialize};
 
 /// Protocol version; a peer with another version is rejected.
-pub const PROTOCOL_VERSION: u32 = 1;
+pub const PROTOCOL_VERSION: u32 = 2;
 /// QUIC ALPN identifier.
-pub const ALPN: &[u8] = b"swell/1";
+pub const ALPN: &[u8] = b"swell/2";
 
 /// First message from a client on the reliable stream.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -56,6 +56,11 @@ pub struct Welcome {
     pub resume_token: u64,
     /// Server world time (us) when the Welcome was sent.
     pub server_time_us: i64,
+    /// The bands the server computes and their FFT sizes (its plan; see
+    /// `swell_shared::planner`): the sea heights in its snapshots are the heights of these
+    /// bands, so a client checks them on the same bands. Empty: every band at the scene's
+    /// sizes.
+    pub sea_bands: Vec<crate::sea::BandChoice>,
     /// The hull sizes of the world's ship classes, so a client draws each ship at its size.
     pub ship_classes: Vec<ShipClassInfo>,
     /// The class of every ship in the world at the Welcome (later ones arrive as
@@ -216,6 +221,8 @@ pub enum Event {
         time_us: i64,
         /// The new world as TOML text; the receiver parses and validates it.
         world_toml: String,
+        /// The bands the server computes for the new world (see [`Welcome::sea_bands`]).
+        sea_bands: Vec<crate::sea::BandChoice>,
     },
 }
 

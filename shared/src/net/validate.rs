@@ -148,6 +148,23 @@ impl Validate for ClientHello {
     }
 }
 
+/// A server's band choice: bands 0 to 3, distinct and ascending; sizes powers of two from
+/// 16 to 1024.
+fn validate_bands(field: &str, bands: &[crate::sea::BandChoice]) -> Result<(), ValidationError> {
+    if bands.len() > 4 {
+        return Err(ValidationError::TooMany { field: field.into(), len: bands.len(), max: 4 });
+    }
+    for (i, b) in bands.iter().enumerate() {
+        if b.index > 3 || (i > 0 && bands[i - 1].index >= b.index) {
+            return Err(ValidationError::OutOfRange { field: format!("{field}[{i}].index"), value: b.index as f64 });
+        }
+        if !(b.n.is_power_of_two() && (16..=1024).contains(&b.n)) {
+            return Err(ValidationError::OutOfRange { field: format!("{field}[{i}].n"), value: b.n as f64 });
+        }
+    }
+    Ok(())
+}
+
 impl Validate for Welcome {
     fn validate(&self) -> Result<(), ValidationError> {
         let hz = || "server_tick_hz".to_string();
@@ -174,6 +191,7 @@ impl Validate for Welcome {
         for (i, s) in self.ships.iter().enumerate() {
             string(&format!("ships[{i}].class"), &s.class, MAX_STRING_BYTES)?;
         }
+        validate_bands("sea_bands", &self.sea_bands)?;
         Ok(())
     }
 }
@@ -256,9 +274,10 @@ impl Validate for Event {
             Event::ShipSpawned { class, .. } => string("ShipSpawned.class", class, MAX_STRING_BYTES),
             Event::ShipRemoved { .. } => Ok(()),
             Event::ServerShutdown { reason } => string("ServerShutdown.reason", reason, MAX_STRING_BYTES),
-            Event::WorldChanged { time_us, world_toml } => {
+            Event::WorldChanged { time_us, world_toml, sea_bands } => {
                 time("WorldChanged.time_us", *time_us)?;
-                string("WorldChanged.world_toml", world_toml, MAX_WORLD_TOML_BYTES)
+                string("WorldChanged.world_toml", world_toml, MAX_WORLD_TOML_BYTES)?;
+                validate_bands("WorldChanged.sea_bands", sea_bands)
             }
         }
     }
