@@ -1,5 +1,10 @@
 //! `swell-report`: figures of Swell's numerical methods, each measured against its oracle.
 //!
+//! - `swell-report [--quick] --out DIR [--scenes DIR] [--client PATH]`: the work-precision
+//!   report: every study (see the library's docs) and the extreme-case suite, written to
+//!   `DIR/report.md`, `DIR/report.json` and one PNG per plot. `--quick` runs small sizes
+//!   (under a minute in a release build on two cores); without it, the full run the docs
+//!   quote.
 //! - `swell-report buoyancy [--scene SCENE] [--placements N] [--json]`: plane-fit pose error
 //!   against a 1024-sample fit on the direct-sum sea, microseconds per ship, for 4 to 64
 //!   samples; and the angular jerk the spring removes at 10 Hz.
@@ -7,25 +12,46 @@
 //!   on the CPU reference, writes `DIR/height.npy` (float32) and `DIR/meta.json`, and prints
 //!   its measured figures as JSON.
 
-mod buoyancy_study;
-mod ewave_report;
-
 use std::path::PathBuf;
 use std::process::ExitCode;
 
 use anyhow::Context;
 use clap::{Parser, Subcommand};
 use swell_shared::scene;
+use swell_tests::study::Size;
+use swell_tests::{buoyancy_study, ewave_report, gpu_study, report};
 
 #[derive(Parser, Debug)]
 #[command(name = "swell-report", version, about = "Error against run time for Swell's numerical methods")]
+#[command(args_conflicts_with_subcommands = true)]
 struct Cli {
     #[command(subcommand)]
-    command: Command,
+    command: Option<Command>,
+    #[command(flatten)]
+    report: ReportArgs,
+}
+
+/// The report's flags (the form without a subcommand, or `swell-report report ...`).
+#[derive(clap::Args, Debug, Clone)]
+struct ReportArgs {
+    /// Small sizes: every study in under a minute (release build, two cores).
+    #[arg(long)]
+    quick: bool,
+    /// Output folder for report.md, report.json and the PNGs.
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Folder of the shipped scenes.
+    #[arg(long, default_value = "scenes")]
+    scenes: PathBuf,
+    /// The swell-client binary for the GPU study (default: the one beside this binary).
+    #[arg(long)]
+    client: Option<PathBuf>,
 }
 
 #[derive(Subcommand, Debug)]
 enum Command {
+    /// The work-precision report (the same as giving its flags with no subcommand).
+    Report(ReportArgs),
     /// Plane-fit buoyancy: pose error and cost against sample count; spring jerk reduction.
     Buoyancy {
         /// Scene (default: scenes/storm.toml).
@@ -71,8 +97,44 @@ fn main() -> ExitCode {
     }
 }
 
+fn run_report(args: ReportArgs) -> anyhow::Result<()> {
+    let out = args.out.context("--out DIR is required (where report.md, report.json and the PNGs go)")?;
+    let scenes = if args.scenes.is_dir() {
+        args.scenes
+    } else {
+        // Run from elsewhere than the checkout's root: the scenes beside this crate.
+        let here = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../scenes");
+        anyhow::ensure!(here.is_dir(), "--scenes {}: not a folder", args.scenes.display());
+        here
+    };
+    let client = args.client.or_else(gpu_study::default_client);
+    let command = format!("swell-report{} --out {}", if args.quick { " --quick" } else { "" }, out.display());
+    let opts = report::Options {
+        size: if args.quick { Size::Quick } else { Size::Full },
+        out: out.clone(),
+        scenes,
+        client,
+        command,
+    };
+    let r = report::run(&opts)?;
+    report::write(&r, &out)?;
+    let passed = r.extremes.iter().filter(|c| c.passed()).count();
+    eprintln!(
+        "swell-report: wrote {}/report.md, report.json and the plots in {:.1} s; extreme cases {passed}/{} as expected",
+        out.display(),
+        r.wall_s,
+        r.extremes.len()
+    );
+    anyhow::ensure!(passed == r.extremes.len(), "some extreme cases did not give the expected outcome (see report.md)");
+    Ok(())
+}
+
 fn run(cli: Cli) -> anyhow::Result<()> {
-    match cli.command {
+    let Some(command) = cli.command else {
+        return run_report(cli.report);
+    };
+    match command {
+        Command::Report(args) => run_report(args)?,
         Command::Buoyancy { scene, class, placements, tick_hz, seconds, json } => {
             let scene = scene::load(&scene)?;
             let classes: Vec<_> = match &class {
@@ -90,7 +152,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             if !(tick_hz.is_finite() && tick_hz > 0.0 && seconds.is_finite() && seconds > 20.0) {
                 anyhow::bail!("--tick-hz must be positive and --seconds more than 20");
             }
-            let pose = buoyancy_study::pose_error(&scene, first, placements.max(1))?;
+            let pose = buoyancy_study::pose_error(&scene, first, placements.max(1), 200)?;
             let jerks = classes
                 .iter()
                 .map(|c| buoyancy_study::jerk(&scene, c, tick_hz, seconds))
