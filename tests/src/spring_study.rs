@@ -137,3 +137,23 @@ pub fn run(size: Size) -> anyhow::Result<Study> {
     });
     Ok(study)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_continuous_oracle_solves_the_ode_from_rest() {
+        let w = SpringParams::default().omega();
+        let big_w = std::f64::consts::TAU / PERIOD;
+        let x = |t: f64| continuous(w, t);
+        let h = 1e-4;
+        assert!(x(0.0).abs() < 1e-12, "x(0) = {}", x(0.0));
+        assert!(((x(h) - x(-h)) / (2.0 * h)).abs() < 1e-6, "x'(0) is not 0");
+        for t in [0.3, 1.7, 5.0, 33.3] {
+            let (v, a) = ((x(t + h) - x(t - h)) / (2.0 * h), (x(t + h) - 2.0 * x(t) + x(t - h)) / (h * h));
+            let residual = a + w * w * (x(t) - A * (big_w * t).sin()) + 2.0 * w * v;
+            assert!(residual.abs() < 1e-4, "t {t}: ODE residual {residual:e}");
+        }
+    }
+}

@@ -194,3 +194,24 @@ pub fn run(world: &WorldParams, size: Size) -> anyhow::Result<Study> {
     });
     Ok(study)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn exact_turns_of_dyadic_frequencies_and_against_swell() {
+        let t = |s: f64| WorldTime::from_secs_f64(s).unwrap();
+        assert_eq!(exact_turns(0.5, t(3.0)), Some(0.5));
+        assert_eq!(exact_turns(0.25, t(1e9 + 0.5)), Some(0.125));
+        assert_eq!(exact_turns(3.0, t(7.25)), Some(0.75));
+        assert_eq!(exact_turns(-1.0, t(1.0)), None);
+        // Swell's error-free product agrees to a few 1e-16 turns at 1e9 s.
+        for i in 1..200 {
+            let f = 0.013 * i as f64 + 1e-3 / i as f64;
+            let e = exact_turns(f, t(1e9 + 0.123457)).unwrap();
+            let d = turn_diff(turns(f, t(1e9 + 0.123457)), e).abs();
+            assert!(d < 1e-14, "f {f}: {d:e} turns");
+        }
+    }
+}
