@@ -14,7 +14,7 @@ use swell_shared::net::clock::{ClockSample, ClockSync};
 use swell_shared::net::codec;
 use swell_shared::net::interp::{lerp, InterpBuffer};
 use swell_shared::net::protocol::{
-    ClientHello, ClientMessage, ClockPing, Event, Input, ServerMessage, Snapshot, PROTOCOL_VERSION,
+    ClientHello, ClientMessage, ClockPing, Event, Input, ServerMessage, Snapshot, Welcome, PROTOCOL_VERSION,
 };
 use swell_shared::net::validate::decode_checked;
 use swell_shared::surface::WaterSurface;
@@ -46,6 +46,9 @@ pub struct HeadlessOptions {
     /// Test aid: also send this many hostile datagrams a tick (random bytes, truncated
     /// messages, NaN inputs), to prove the server shrugs them off.
     pub hostile: u32,
+    /// Scripted helm: a square wave of this period between `+helm` and `-helm`, starting
+    /// at `+helm` for a quarter period.
+    pub helm_period_s: Option<f64>,
     /// Shared with a window: the session publishes the world, the clock offset and the
     /// snapshots here, and takes the helm and sail from it.
     pub live: Option<std::sync::Arc<std::sync::Mutex<Live>>>,
@@ -121,23 +124,81 @@ struct Stats {
     interp_checks: u64,
     rtt_ms: Vec<f64>,
     decode_errors: u64,
+    /// Snapshots lost on the connections before the current one.
+    lost_before: u64,
 }
 
-/// Runs the headless client; returns the summary object.
-pub async fn run(opts: HeadlessOptions) -> anyhow::Result<serde_json::Value> {
-    let clock = LocalClock { skew_us: (opts.clock_skew_ms * 1e3).round() as i64 };
-    let cert =
-        std::fs::read(&opts.cert).with_context(|| format!("reading the server certificate {}", opts.cert.display()))?;
-    let mut endpoint = quinn::Endpoint::client("127.0.0.1:0".parse().expect("address"))?;
-    endpoint.set_default_client_config(tls::client_config(cert.into())?);
-    let conn = endpoint.connect(opts.connect, "localhost")?.await.context("connecting")?;
+/// Snapshots missing between the first and the last tick seen on one connection.
+fn lost(ticks: &BTreeMap<u64, ()>) -> u64 {
+    let span = ticks.keys().next().zip(ticks.keys().next_back()).map_or(0, |(a, b)| b - a + 1);
+    span.saturating_sub(ticks.len() as u64)
+}
+
+/// The own ship's sample at `m` against the straight line from `a` to `b` at `m`'s time, m.
+fn off_line(a: &OwnSample, m: &OwnSample, b: &OwnSample) -> f64 {
+    let u = (m.t_us - a.t_us) as f64 / (b.t_us - a.t_us).max(1) as f64;
+    (0..3).map(|i| (a.p[i] + (b.p[i] - a.p[i]) * u - m.p[i]).powi(2)).sum::<f64>().sqrt()
+}
+
+/// Per handoff (a change of connection between consecutive own-ship samples): the worse of
+/// the two samples at the seam against the line between its neighbours; and the largest of
+/// the same measure away from seams.
+fn seams(own: &[OwnSample], ship: u32) -> (Vec<serde_json::Value>, Option<f64>) {
+    let mut handoffs = Vec::new();
+    let mut interior: Option<f64> = None;
+    for w in own.windows(3) {
+        let [a, m, b] = w else { continue };
+        if a.connection == m.connection && m.connection == b.connection {
+            let e = off_line(a, m, b);
+            interior = Some(interior.map_or(e, |x| x.max(e)));
+        }
+    }
+    for (i, w) in own.windows(2).enumerate() {
+        if w[0].connection == w[1].connection || i == 0 || i + 2 >= own.len() {
+            continue;
+        }
+        let (a, m, s, n) = (&own[i - 1], &own[i], &own[i + 1], &own[i + 2]);
+        let jump = off_line(a, m, s).max(off_line(m, s, n));
+        handoffs.push(json!({
+            "ship": ship, "at_us": s.t_us, "gap_us": s.t_us - m.t_us, "jump_m": jump,
+        }));
+    }
+    (handoffs, interior)
+}
+
+/// The own ship at one snapshot, and which connection brought it.
+#[derive(Debug, Clone, Copy)]
+struct OwnSample {
+    t_us: i64,
+    p: [f64; 3],
+    connection: u32,
+}
+
+/// One connection to a server: the Welcome and the task that reads the event stream.
+struct Session {
+    conn: quinn::Connection,
+    welcome: Welcome,
+    events: tokio::sync::mpsc::UnboundedReceiver<ServerMessage>,
+    reader: tokio::task::JoinHandle<()>,
+}
+
+/// Connects to `addr`, trusting exactly `cert_der`, and says hello with `resume`.
+async fn join(
+    endpoint: &quinn::Endpoint,
+    addr: SocketAddr,
+    cert_der: Vec<u8>,
+    resume: Option<u64>,
+) -> anyhow::Result<Session> {
+    let config = tls::client_config(cert_der.into())?;
+    let conn =
+        endpoint.connect_with(config, addr, "localhost")?.await.with_context(|| format!("connecting to {addr}"))?;
     let (mut send, mut recv) = conn.open_bi().await?;
     frame::write(
         &mut send,
         &ClientMessage::Hello(ClientHello {
             protocol_version: PROTOCOL_VERSION,
             client_name: "headless".into(),
-            resume_token: opts.resume,
+            resume_token: resume,
         }),
     )
     .await?;
@@ -146,6 +207,38 @@ pub async fn run(opts: HeadlessOptions) -> anyhow::Result<serde_json::Value> {
         ServerMessage::Rejected { reason } => anyhow::bail!("rejected by the server: {reason}"),
         other => anyhow::bail!("expected Welcome, got {other:?}"),
     };
+    // Frames are read by their own task: a frame read is not cancel-safe, so it must not
+    // sit in the select of the session loop where other branches would drop it half-way.
+    let (events_tx, events) = tokio::sync::mpsc::unbounded_channel();
+    let reader = tokio::spawn(async move {
+        while let Ok(Some(msg)) = frame::read::<ServerMessage>(&mut recv).await {
+            if events_tx.send(msg).is_err() {
+                break;
+            }
+        }
+        // Keep the send half open for as long as the stream is read.
+        drop(send);
+    });
+    Ok(Session { conn, welcome, events, reader })
+}
+
+/// Runs the headless client; returns the summary object.
+///
+/// A server of a grid may hand the client's ship to a neighbour and send
+/// [`Event::Migrate`]: the client then connects there (trusting the certificate the event
+/// carries, which came over the connection it already trusts) with the token it names, and
+/// goes on with the same clock sync and interpolation buffer: world time is one for the
+/// whole grid. Each handoff is measured (`handoffs` in the summary): the own ship's
+/// snapshot on either side of the seam against the straight line between its neighbours
+/// (`jump_m`); away from seams the same measure (`interior_jump_max_m`) is the curvature of
+/// the motion alone, so a jump at the seam stands out above it.
+pub async fn run(opts: HeadlessOptions) -> anyhow::Result<serde_json::Value> {
+    let clock = LocalClock { skew_us: (opts.clock_skew_ms * 1e3).round() as i64 };
+    let cert =
+        std::fs::read(&opts.cert).with_context(|| format!("reading the server certificate {}", opts.cert.display()))?;
+    let endpoint = quinn::Endpoint::client("127.0.0.1:0".parse().expect("address"))?;
+    let Session { mut conn, mut welcome, mut events, mut reader } =
+        join(&endpoint, opts.connect, cert, opts.resume).await?;
     let world = scene::world_from_toml(&welcome.world_toml, "Welcome.world_toml")?;
     if let Some(live) = &opts.live {
         let mut l = live.lock().expect("live lock");
@@ -158,21 +251,18 @@ pub async fn run(opts: HeadlessOptions) -> anyhow::Result<serde_json::Value> {
     let mut sync = ClockSync::new();
     let mut stats = Stats::default();
     let tick_us = (1e6 / welcome.server_tick_hz).round() as i64;
-    let mut history = History { buffer: InterpBuffer::new(tick_us), last_two: Vec::new() };
+    let mut history = History {
+        buffer: InterpBuffer::new(tick_us),
+        last_two: Vec::new(),
+        own: Vec::new(),
+        connection: 0,
+        ship: welcome.your_ship,
+    };
     let mut log = match &opts.snapshot_log {
         Some(p) => Some(std::fs::File::create(p)?),
         None => None,
     };
-    // Frames are read by their own task: a frame read is not cancel-safe, so it must not
-    // sit in the select below where other branches would drop it half-way.
-    let (events_tx, mut events) = tokio::sync::mpsc::unbounded_channel();
-    let reader = tokio::spawn(async move {
-        while let Ok(Some(msg)) = frame::read::<ServerMessage>(&mut recv).await {
-            if events_tx.send(msg).is_err() {
-                break;
-            }
-        }
-    });
+    let mut migrations = Vec::new();
     let started = Instant::now();
     let end = started + Duration::from_secs_f64(opts.duration);
     let mut ping = tokio::time::interval(Duration::from_millis(100));
@@ -182,14 +272,21 @@ pub async fn run(opts: HeadlessOptions) -> anyhow::Result<serde_json::Value> {
     let mut shutdown = None;
     // Offsets are reported as "client clock minus server clock" once the world epoch is
     // taken out, so the true value is exactly the injected skew.
-    let est_offset_ms =
-        |sync: &ClockSync, local: i64| sync.offset_us(local).map(|o| -(o + welcome.epoch_unix_us as f64) / 1e3);
+    let est_offset_ms = |sync: &ClockSync, local: i64, epoch_unix_us: i64| {
+        sync.offset_us(local).map(|o| -(o + epoch_unix_us as f64) / 1e3)
+    };
     loop {
         tokio::select! {
             _ = tokio::time::sleep_until(end.into()) => break,
             _ = ping.tick() => {
                 seq = seq.wrapping_add(1);
-                let (helm, sail) = opts.live.as_ref().map_or((opts.helm, opts.sail), |l| l.lock().expect("live lock").input);
+                let (mut helm, sail) = opts.live.as_ref().map_or((opts.helm, opts.sail), |l| l.lock().expect("live lock").input);
+                if let Some(p) = opts.helm_period_s {
+                    let phase = (started.elapsed().as_secs_f64() / p + 0.25).rem_euclid(1.0);
+                    if phase >= 0.5 {
+                        helm = -helm;
+                    }
+                }
                 let msgs = [
                     ClientMessage::Ping(ClockPing { client_send_us: clock.now_us(), seq }),
                     ClientMessage::Input(Input { seq, helm, sail }),
@@ -206,7 +303,7 @@ pub async fn run(opts: HeadlessOptions) -> anyhow::Result<serde_json::Value> {
                     let local = clock.now_us();
                     println!("{}", json!({
                         "t_s": started.elapsed().as_secs_f64(),
-                        "clock_offset_est_ms": est_offset_ms(&sync, local),
+                        "clock_offset_est_ms": est_offset_ms(&sync, local, welcome.epoch_unix_us),
                         "clock_uncertainty_ms": sync.uncertainty_us().map(|u| u / 1e3),
                         "locked": sync.locked(),
                         "snapshots_received": stats.received,
@@ -218,6 +315,22 @@ pub async fn run(opts: HeadlessOptions) -> anyhow::Result<serde_json::Value> {
             }
             ev = events.recv() => match ev {
                 Some(ServerMessage::Event(Event::ServerShutdown { reason })) => { shutdown = Some(reason); break; }
+                Some(ServerMessage::Event(Event::Migrate { addr, cert_der, resume_token, ship })) => {
+                    let target = tokio::net::lookup_host(&addr).await.ok().and_then(|mut a| a.next())
+                        .with_context(|| format!("migrating to {addr}: cannot resolve it"))?;
+                    let next = join(&endpoint, target, cert_der, Some(resume_token)).await
+                        .with_context(|| format!("migrating ship {ship} to {addr}"))?;
+                    reader.abort();
+                    conn.close(0u32.into(), b"migrated");
+                    history.connection += 1;
+                    stats.lost_before += lost(&stats.ticks);
+                    stats.ticks.clear();
+                    migrations.push(json!({"ship": ship, "to": addr, "local_time_s": started.elapsed().as_secs_f64()}));
+                    Session { conn, welcome, events, reader } = next;
+                    if let Some(live) = &opts.live {
+                        live.lock().expect("live lock").ship = welcome.your_ship;
+                    }
+                }
                 Some(_) => {}
                 None => break,
             },
@@ -260,26 +373,30 @@ pub async fn run(opts: HeadlessOptions) -> anyhow::Result<serde_json::Value> {
     conn.close(0u32.into(), b"bye");
     endpoint.wait_idle().await;
     let local = clock.now_us();
-    let span = stats.ticks.keys().next().zip(stats.ticks.keys().next_back()).map_or(0, |(a, b)| b - a + 1);
     stats.rtt_ms.sort_by(f64::total_cmp);
+    let (handoffs, interior) = seams(&history.own, welcome.your_ship);
     Ok(json!({
         "summary": {
             "ship_id": welcome.your_ship,
             "resume_token": welcome.resume_token,
-            "clock_offset_est_ms": est_offset_ms(&sync, local),
+            "clock_offset_est_ms": est_offset_ms(&sync, local, welcome.epoch_unix_us),
             "clock_offset_true_ms": true_offset_ms,
             "clock_uncertainty_ms": sync.uncertainty_us().map(|u| u / 1e3),
             "clock_drift_ppm": sync.drift_ppm(),
             "rtt_ms": stats.rtt_ms.get(stats.rtt_ms.len() / 2),
             "rtt_min_ms": stats.rtt_ms.first(),
             "snapshots_received": stats.received,
-            "snapshots_lost": span.saturating_sub(stats.ticks.len() as u64),
+            "snapshots_lost": stats.lost_before + lost(&stats.ticks),
             "sea_height_disagreement_m": stats.sea_disagreement_m,
             "sea_height_checks": stats.sea_checks,
             "interp_pose_err_m": stats.interp_err_m,
             "interp_checks": stats.interp_checks,
             "decode_errors": stats.decode_errors,
             "server_shutdown": shutdown,
+            "migrations": migrations,
+            "handoffs": handoffs,
+            "handoff_jump_max_m": handoffs.iter().filter_map(|h| h["jump_m"].as_f64()).fold(None, |m: Option<f64>, x| Some(m.map_or(x, |m| m.max(x)))),
+            "interior_jump_max_m": interior,
         }
     }))
 }
@@ -290,6 +407,12 @@ pub async fn run(opts: HeadlessOptions) -> anyhow::Result<serde_json::Value> {
 struct History {
     buffer: InterpBuffer,
     last_two: Vec<Snapshot>,
+    /// Every snapshot of the own ship, for the handoff measure.
+    own: Vec<OwnSample>,
+    /// How many times the client has migrated.
+    connection: u32,
+    /// The own ship.
+    ship: u32,
 }
 
 /// Checks a snapshot against the client's own sea, logs its digest, and measures what
@@ -301,7 +424,10 @@ fn on_snapshot(
     stats: &mut Stats,
     log: Option<&mut std::fs::File>,
 ) -> anyhow::Result<()> {
-    if stats.ticks.insert(s.tick, ()).is_some() || history.last_two.last().is_some_and(|b| b.tick >= s.tick) {
+    // Order by world time, which every server of a grid shares (tick numbers are per server).
+    if stats.ticks.insert(s.tick, ()).is_some()
+        || history.last_two.last().is_some_and(|b| b.server_time_us >= s.server_time_us)
+    {
         return Ok(()); // duplicate or out of order: the newer state is already applied
     }
     stats.received += 1;
@@ -331,6 +457,9 @@ fn on_snapshot(
             stats.interp_err_m = stats.interp_err_m.max(e);
             stats.interp_checks += 1;
         }
+    }
+    if let Some(own) = s.ships.iter().find(|x| x.id == history.ship) {
+        history.own.push(OwnSample { t_us: s.server_time_us, p: own.position, connection: history.connection });
     }
     history.last_two.push(s.clone());
     if history.last_two.len() > 2 {

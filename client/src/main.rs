@@ -89,6 +89,11 @@ struct Cli {
     /// Sail to send, 0 to 1.
     #[arg(long, default_value_t = 0.8)]
     sail: f32,
+    /// Scripted helm: alternate between +helm and -helm, a square wave of this period (s)
+    /// that starts at +helm for a quarter period, so the heading swings symmetrically about
+    /// the start heading (a zig-zag; the grid tests sail across a boundary with it).
+    #[arg(long)]
+    helm_period_s: Option<f64>,
     /// Test aid: hostile datagrams to send each tick alongside the real ones.
     #[arg(long, default_value_t = 0, hide = true)]
     hostile: u32,
@@ -148,6 +153,9 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             if !(cli.duration.is_finite() && cli.duration > 0.0 && cli.clock_skew_ms.is_finite()) {
                 anyhow::bail!("--duration must be positive and --clock-skew-ms finite");
             }
+            if let Some(p) = cli.helm_period_s.filter(|p| !(p.is_finite() && *p > 0.0)) {
+                anyhow::bail!("--helm-period-s {p}: must be a positive number of seconds");
+            }
             let opts = headless::HeadlessOptions {
                 connect,
                 cert,
@@ -160,6 +168,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 helm: cli.helm,
                 sail: cli.sail,
                 hostile: cli.hostile.min(100),
+                helm_period_s: cli.helm_period_s,
                 live: None,
             };
             let rt = tokio::runtime::Builder::new_current_thread().enable_all().build()?;
@@ -289,6 +298,7 @@ fn windowed(connect: SocketAddr, cert: PathBuf, frames: Option<u64>, json: bool)
         helm: 0.0,
         sail: 0.0,
         hostile: 0,
+        helm_period_s: None,
         live: Some(live.clone()),
     };
     let session = live.clone();

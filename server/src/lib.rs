@@ -2,8 +2,14 @@
 //! set-up. The `swell-server` binary is a thin shell over [`serve`]; the client embeds the
 //! same server for local play.
 
+#[cfg(feature = "agones")]
+pub mod agones;
 pub mod clock;
 pub mod frame;
+pub mod grid;
+pub mod health;
+pub mod link;
 pub mod serve;
 pub mod sim;
+pub mod store;
 pub mod tls;

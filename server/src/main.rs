@@ -3,7 +3,11 @@
 //! - `swell-server [--scene SCENE] [--bind ADDR:PORT] [--tick-hz HZ] [--port-file FILE]
 //!   [--cert-out FILE] [--duration S] [--json]` serves the world of a scene over QUIC: the sea
 //!   and the ships it owns, posed by plane-fit buoyancy, at a low tick rate.
+//! - `swell-server --grid GRID --cell X,Y [--grid-secret-file FILE] [--store FILE] ...` runs
+//!   one cell of a grid of servers (see `swell_server::grid`).
 //! - `swell-server plan SCENE [--json]` prints the resolved sea of a scene.
+//! - `swell-server store FILE` prints a cell's store (ships, transfers) as JSON.
+//! - `swell-server link-check --grid GRID --cell X,Y --to X,Y` authenticates to a neighbour.
 
 use std::net::SocketAddr;
 use std::path::PathBuf;
@@ -12,7 +16,10 @@ use std::time::Duration;
 
 use anyhow::Context;
 use clap::{Parser, Subcommand};
-use swell_server::serve::{serve, ServerOptions};
+use swell_server::grid::GridOptions;
+use swell_server::link::{LinkNode, Secret};
+use swell_server::serve::{serve_with, Extras, ServerOptions};
+use swell_shared::grid::{CellId, Grid};
 use swell_shared::scene::{self, Scene};
 use swell_shared::WorldTime;
 
@@ -34,8 +41,9 @@ struct RunArgs {
     #[arg(long)]
     scene: Option<PathBuf>,
     /// Address to listen on; port 0 picks a free port (printed on the first line of stdout).
-    #[arg(long, default_value = "127.0.0.1:4433", env = "SWELL_BIND")]
-    bind: SocketAddr,
+    /// Default: 127.0.0.1:4433, or for a grid cell its `addr`'s port.
+    #[arg(long, env = "SWELL_BIND")]
+    bind: Option<SocketAddr>,
     /// Tick rate, Hz.
     #[arg(long, default_value_t = 10.0)]
     tick_hz: f64,
@@ -54,6 +62,40 @@ struct RunArgs {
     /// Print one JSON status object per second on stdout.
     #[arg(long)]
     json: bool,
+    #[command(flatten)]
+    cell: CellArgs,
+    /// Serve `GET /healthz` on this port (200 serving, 503 starting or draining).
+    #[arg(long, env = "SWELL_HEALTH_PORT")]
+    health_port: Option<u16>,
+    /// Longest drain on SIGTERM or SIGINT, s.
+    #[arg(long, default_value_t = 5.0, env = "SWELL_GRACE_S")]
+    grace_s: f64,
+}
+
+#[derive(clap::Args, Debug)]
+struct CellArgs {
+    /// Grid file (TOML): run as one cell of a grid of servers.
+    #[arg(long, env = "SWELL_GRID", requires = "cell")]
+    grid: Option<PathBuf>,
+    /// This server's cell, `X,Y`.
+    #[arg(long, env = "SWELL_CELL", requires = "grid")]
+    cell: Option<CellId>,
+    /// File holding the grid secret shared by every cell (at least 16 bytes).
+    #[arg(long, env = "SWELL_GRID_SECRET_FILE")]
+    grid_secret_file: Option<PathBuf>,
+    /// The store of this cell's ships (default: DATA_DIR/cell-X-Y.redb).
+    #[arg(long, env = "SWELL_STORE")]
+    store: Option<PathBuf>,
+    /// Folder of the default store.
+    #[arg(long, default_value = "swell-data", env = "SWELL_DATA_DIR")]
+    data_dir: PathBuf,
+    /// Where the server link listens (default: the cell's `link` port, on its address when
+    /// that is an IP, else on every interface).
+    #[arg(long, env = "SWELL_LINK_BIND")]
+    link_bind: Option<SocketAddr>,
+    /// How often the ships' state is committed to the store, ms (at most 1000).
+    #[arg(long, default_value_t = 200)]
+    save_interval_ms: u64,
 }
 
 #[derive(Subcommand, Debug)]
@@ -66,12 +108,30 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// Print a cell's store (its ships and transfer log) as JSON; the cell must be stopped.
+    Store {
+        /// The store file.
+        path: PathBuf,
+    },
+    /// Connect to a neighbour's server link and authenticate with the grid secret.
+    LinkCheck {
+        /// Scene file (the world must match the neighbour's; default: the built-in one).
+        #[arg(long)]
+        scene: Option<PathBuf>,
+        #[command(flatten)]
+        cell: CellArgs,
+        /// The neighbour, `X,Y`.
+        #[arg(long)]
+        to: CellId,
+    },
 }
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Some(Command::Plan { scene, json }) => plan(&scene, json),
+        Some(Command::Store { path }) => dump_store(&path),
+        Some(Command::LinkCheck { scene, cell, to }) => link_check(scene.as_ref(), &cell, to),
         None => run(cli.run),
     };
     match result {
@@ -101,6 +161,75 @@ fn plan(path: &PathBuf, json: bool) -> anyhow::Result<()> {
     Ok(())
 }
 
+fn dump_store(path: &std::path::Path) -> anyhow::Result<()> {
+    if !path.exists() {
+        anyhow::bail!("{}: no such store", path.display());
+    }
+    let store = swell_server::store::Store::open(path)?;
+    println!("{}", serde_json::to_string_pretty(&store.dump()?)?);
+    Ok(())
+}
+
+/// `host:port` as an address to bind: the IP when the host is one, else every interface.
+fn bind_of(host_port: &str) -> anyhow::Result<SocketAddr> {
+    if let Ok(a) = host_port.parse::<SocketAddr>() {
+        return Ok(a);
+    }
+    let (_, port) = host_port.rsplit_once(':').context("expected host:port")?;
+    Ok(SocketAddr::from(([0, 0, 0, 0], port.parse::<u16>()?)))
+}
+
+fn read_secret(args: &CellArgs) -> anyhow::Result<Secret> {
+    let bytes = match (&args.grid_secret_file, std::env::var("SWELL_GRID_SECRET")) {
+        (Some(f), _) => std::fs::read(f).with_context(|| format!("reading --grid-secret-file {}", f.display()))?,
+        (None, Ok(s)) => s.into_bytes(),
+        (None, Err(_)) => {
+            anyhow::bail!("a grid cell needs the grid secret: --grid-secret-file FILE or SWELL_GRID_SECRET")
+        }
+    };
+    Secret::new(&bytes)
+}
+
+fn grid_options(args: &CellArgs) -> anyhow::Result<Option<GridOptions>> {
+    let (Some(path), Some(cell)) = (&args.grid, args.cell) else { return Ok(None) };
+    let grid = Grid::load(path)?;
+    let spec =
+        grid.cell(cell).with_context(|| format!("--cell {cell}: the grid has {} x {} cells", grid.cols, grid.rows))?;
+    let link_bind = match args.link_bind {
+        Some(a) => a,
+        None => bind_of(&spec.link).with_context(|| format!("the link address {} of cell {cell}", spec.link))?,
+    };
+    if args.save_interval_ms == 0 || args.save_interval_ms > 1000 {
+        anyhow::bail!("--save-interval-ms {}: must be in 1..=1000", args.save_interval_ms);
+    }
+    Ok(Some(GridOptions {
+        store: args.store.clone().unwrap_or_else(|| args.data_dir.join(format!("cell-{}-{}.redb", cell.x, cell.y))),
+        secret: read_secret(args)?,
+        grid,
+        cell,
+        link_bind,
+        save_interval: Duration::from_millis(args.save_interval_ms),
+    }))
+}
+
+fn link_check(scene: Option<&PathBuf>, args: &CellArgs, to: CellId) -> anyhow::Result<()> {
+    let g = grid_options(args)?.context("link-check needs --grid and --cell")?;
+    let world_toml = swell_shared::scene::world_to_toml(&load_scene(scene)?.world)?;
+    let runtime = tokio::runtime::Builder::new_current_thread().enable_all().build()?;
+    runtime.block_on(async {
+        let node = LinkNode::bind("0.0.0.0:0".parse()?, g.grid, g.cell, g.secret, &world_toml, Vec::new())?;
+        let (conn, cert) = node.connect(to).await?;
+        println!(
+            "authenticated to cell {to} at {} (client certificate sha256 {})",
+            conn.remote_address(),
+            swell_server::tls::fingerprint(&cert)
+        );
+        conn.close(0u32.into(), b"check done");
+        node.close();
+        Ok(())
+    })
+}
+
 fn run(args: RunArgs) -> anyhow::Result<()> {
     tracing_subscriber::fmt()
         .with_writer(std::io::stderr)
@@ -112,9 +241,26 @@ fn run(args: RunArgs) -> anyhow::Result<()> {
         Some(d) => anyhow::bail!("--duration {d}: must be a non-negative number of seconds"),
         None => None,
     };
+    let grid = grid_options(&args.cell)?;
+    let bind = match (args.bind, &grid) {
+        (Some(b), _) => b,
+        (None, Some(g)) => {
+            let spec = g.grid.cell(g.cell).context("cell in grid")?;
+            bind_of(&spec.addr).with_context(|| format!("the address {} of cell {}", spec.addr, g.cell))?
+        }
+        (None, None) => SocketAddr::from(([127, 0, 0, 1], 4433)),
+    };
+    if !(args.grace_s.is_finite() && args.grace_s >= 0.0 && args.grace_s <= 3600.0) {
+        anyhow::bail!("--grace-s {}: must be in [0, 3600] s", args.grace_s);
+    }
+    let extras = Extras {
+        grid,
+        health_bind: args.health_port.map(|p| SocketAddr::new(bind.ip(), p)),
+        grace: Duration::from_secs_f64(args.grace_s),
+    };
     let opts = ServerOptions {
         scene: load_scene(args.scene.as_ref())?,
-        bind: args.bind,
+        bind,
         tick_hz: args.tick_hz,
         start_time: WorldTime::from_secs_f64(args.start_time).context("--start-time must be finite")?,
         duration,
@@ -124,5 +270,5 @@ fn run(args: RunArgs) -> anyhow::Result<()> {
         clock: None,
     };
     let runtime = tokio::runtime::Builder::new_multi_thread().worker_threads(2).enable_all().build()?;
-    runtime.block_on(serve(opts))
+    runtime.block_on(serve_with(opts, extras))
 }

@@ -26,6 +26,8 @@ use tracing::{debug, info, warn};
 
 use crate::clock::ServerClock;
 use crate::frame;
+use crate::grid::{GridCell, GridHost, GridOptions};
+use crate::health::Health;
 use crate::sim::Simulation;
 use crate::tls;
 
@@ -53,6 +55,24 @@ pub struct ServerOptions {
     pub clock: Option<ServerClock>,
 }
 
+/// What a server may run besides its clients' endpoint: a grid cell, a health endpoint,
+/// a drain period.
+#[derive(Debug, Clone)]
+pub struct Extras {
+    /// Run as one cell of a grid.
+    pub grid: Option<GridOptions>,
+    /// Serve `GET /healthz` here.
+    pub health_bind: Option<SocketAddr>,
+    /// The longest a shutdown (SIGTERM) may take to drain.
+    pub grace: Duration,
+}
+
+impl Default for Extras {
+    fn default() -> Self {
+        Extras { grid: None, health_bind: None, grace: Duration::from_secs(5) }
+    }
+}
+
 /// A connected client, as the tick loop sees it.
 #[derive(Debug)]
 struct Client {
@@ -68,6 +88,8 @@ struct Shared {
     clients: HashMap<usize, Client>,
     /// resume token -> ship
     tokens: HashMap<u64, u32>,
+    /// The grid cell this server is, if it is one.
+    grid: Option<Arc<GridCell>>,
 }
 
 type State = Arc<Mutex<Shared>>;
@@ -80,6 +102,46 @@ fn random_u64() -> u64 {
 
 /// Runs a server until its duration ends or SIGINT/SIGTERM arrives.
 pub async fn serve(opts: ServerOptions) -> anyhow::Result<()> {
+    serve_with(opts, Extras::default()).await
+}
+
+/// The grid's view of the server: ships arrive into the simulation, players of ships that
+/// left are told where to go.
+#[derive(Debug)]
+struct Host(std::sync::Weak<Mutex<Shared>>);
+
+impl GridHost for Host {
+    fn arrive(&self, entity: crate::sim::ShipEntity, token: Option<u64>) {
+        let Some(state) = self.0.upgrade() else { return };
+        let mut st = state.lock().expect("state lock");
+        let (id, class) = (entity.id, entity.ship.class.name.clone());
+        if let Err(e) = st.sim.insert(entity) {
+            warn!(ship = id, error = %e, "arriving ship not inserted");
+            return;
+        }
+        if let Some(t) = token {
+            st.tokens.insert(t, id);
+        }
+        for c in st.clients.values() {
+            let _ = c.events.send(Event::ShipSpawned { id, class: class.clone() });
+        }
+    }
+
+    fn departed(&self, ship: u32, migrate: Option<Event>) {
+        let Some(state) = self.0.upgrade() else { return };
+        let mut st = state.lock().expect("state lock");
+        st.tokens.retain(|_, s| *s != ship);
+        for c in st.clients.values() {
+            let ev = if c.ship == ship { migrate.clone() } else { Some(Event::ShipRemoved { id: ship }) };
+            if let Some(ev) = ev {
+                let _ = c.events.send(ev);
+            }
+        }
+    }
+}
+
+/// [`serve`] with a grid cell, a health endpoint and a drain period.
+pub async fn serve_with(opts: ServerOptions, extras: Extras) -> anyhow::Result<()> {
     if !(opts.tick_hz.is_finite() && opts.tick_hz > 0.0 && opts.tick_hz <= 1000.0) {
         anyhow::bail!("--tick-hz {}: must be a rate in (0, 1000] Hz", opts.tick_hz);
     }
@@ -95,10 +157,34 @@ pub async fn serve(opts: ServerOptions) -> anyhow::Result<()> {
     std::fs::write(&cert_path, cert.as_ref()).with_context(|| format!("writing {}", cert_path.display()))?;
     info!(%addr, cert = %cert_path.display(), sha256 = %tls::fingerprint(cert.as_ref()), "listening; clients trust the certificate with --cert");
 
-    let clock = opts.clock.unwrap_or_else(|| ServerClock::new(opts.start_time));
-    let sim = Simulation::new(&opts.scene, opts.start_time)?;
-    let state: State = Arc::new(Mutex::new(Shared { sim, clients: HashMap::new(), tokens: HashMap::new() }));
     let world_toml = scene::world_to_toml(&opts.scene.world)?;
+    let (clock, sim, grid, tokens) = match extras.grid.clone() {
+        None => {
+            let clock = opts.clock.unwrap_or_else(|| ServerClock::new(opts.start_time));
+            (clock, Simulation::new(&opts.scene, opts.start_time)?, None, HashMap::new())
+        }
+        Some(g) => {
+            // One world clock for the whole grid, ticking on one lattice of world times.
+            let tick_us = ((1e6 / opts.tick_hz).round() as i64).max(1);
+            let clock = ServerClock::grid(g.grid.epoch_unix_us, tick_us);
+            let mut sim = Simulation::without_ships(&opts.scene, clock.start())?;
+            let (cell, tokens) = GridCell::open(g, &opts.scene, &world_toml, cert.as_ref().to_vec(), &mut sim)?;
+            (clock, sim, Some(cell), tokens.into_iter().collect())
+        }
+    };
+    let state: State = Arc::new(Mutex::new(Shared { sim, clients: HashMap::new(), tokens, grid: grid.clone() }));
+    if let Some(g) = &grid {
+        g.start(Arc::new(Host(Arc::downgrade(&state))));
+    }
+    let health = Health::new();
+    if let Some(bind) = extras.health_bind {
+        let addr = crate::health::serve(bind, health.clone()).await?;
+        info!(%addr, "health endpoint: GET /healthz");
+    }
+    #[cfg(feature = "agones")]
+    let mut agones = crate::agones::Agones::from_env();
+    #[cfg(feature = "agones")]
+    agones.start().await;
     let (stop_tx, stop_rx) = watch::channel(false);
 
     // Connection tasks still running (each ends once its client has heard of a shutdown).
@@ -108,8 +194,16 @@ pub async fn serve(opts: ServerOptions) -> anyhow::Result<()> {
         let welcome = WelcomeTemplate { world_toml, seed: opts.scene.world.seed, tick_hz: opts.tick_hz };
         tokio::spawn(accept_loop(endpoint, state, clock, welcome, stop, live))
     };
+    health.set_serving(true);
     let reason = tick_loop(&opts, &state, clock, stop_rx.clone()).await;
-    info!(reason, "shutting down");
+    info!(reason, grace_s = extras.grace.as_secs_f64(), "shutting down");
+    let drain_deadline = tokio::time::Instant::now() + extras.grace;
+    health.set_draining();
+    if let Some(g) = &grid {
+        let st = state.lock().expect("state lock");
+        g.save(&st.sim, &st.tokens);
+        info!(ships = st.sim.ships().len(), "ships saved");
+    }
     {
         let st = state.lock().expect("state lock");
         for c in st.clients.values() {
@@ -119,13 +213,19 @@ pub async fn serve(opts: ServerOptions) -> anyhow::Result<()> {
     // Each connection finishes its event stream (the shutdown event included) and ends;
     // then the endpoint closes and waits for the peers to acknowledge.
     let _ = stop_tx.send(true);
-    let deadline = tokio::time::Instant::now() + Duration::from_secs(3);
+    let deadline = (tokio::time::Instant::now() + Duration::from_secs(3)).min(drain_deadline);
     while live.load(Ordering::Acquire) > 0 && tokio::time::Instant::now() < deadline {
         tokio::time::sleep(Duration::from_millis(20)).await;
     }
     endpoint.close(0u32.into(), b"server shutting down");
-    let _ = tokio::time::timeout(Duration::from_secs(2), endpoint.wait_idle()).await;
+    let idle = drain_deadline.saturating_duration_since(tokio::time::Instant::now()).min(Duration::from_secs(2));
+    let _ = tokio::time::timeout(idle, endpoint.wait_idle()).await;
     acceptor.abort();
+    if let Some(g) = &grid {
+        g.close();
+    }
+    #[cfg(feature = "agones")]
+    agones.shutdown().await;
     let _ = std::fs::remove_file(&cert_path);
     Ok(())
 }
@@ -197,7 +297,13 @@ async fn connection(
         match known {
             Some((s, t)) if !taken => (s, t, true),
             _ => {
-                let s = st.sim.spawn_player()?;
+                let s = match st.grid.clone() {
+                    Some(g) => {
+                        let k = g.spawned(&st.sim);
+                        st.sim.spawn_player_at(g.spawn_point(), k)?
+                    }
+                    None => st.sim.spawn_player()?,
+                };
                 let t = random_u64();
                 st.tokens.insert(t, s);
                 let class =
@@ -343,6 +449,10 @@ async fn tick_loop(
             let mut st = state.lock().expect("state lock");
             st.sim.advance_to(t);
             broadcast(&st);
+            let Shared { sim, tokens, grid, .. } = &mut *st;
+            if let Some(g) = grid {
+                g.after_tick(sim, tokens);
+            }
         }
         let ms = t0.elapsed().as_secs_f64() * 1e3;
         window.count += 1;

@@ -17,6 +17,10 @@ pub struct ShipEntity {
     pub input: ShipInput,
     /// The water height under the ship's centre at the last tick, m.
     pub sea_height_m: f64,
+    /// World time (us) of the ship's state. Every ship steps from its own time, so a ship
+    /// handed over from another server (whose state is at that server's tick) continues
+    /// exactly where it left off.
+    pub time_us: i64,
 }
 
 /// Counters of the work done, for logs and plans.
@@ -46,20 +50,7 @@ pub struct Simulation {
 impl Simulation {
     /// Builds the world of a validated scene at world time `start`.
     pub fn new(scene: &Scene, start: WorldTime) -> anyhow::Result<Self> {
-        let sea = SeaState::new(scene.world.clone())?;
-        // Ships sail in the local wind: the first spectrum's (the wind sea).
-        let w = &scene.world.spectra[0];
-        let wind = Wind { speed: w.wind_speed_mps, dir: w.wind_dir_rad };
-        let mut sim = Simulation {
-            sea,
-            ships: Vec::new(),
-            classes: scene.ship_classes.clone(),
-            wind,
-            time: start,
-            tick: 0,
-            next_id: 0,
-            counters: WorkCounters::default(),
-        };
+        let mut sim = Self::without_ships(scene, start)?;
         for spawn in &scene.ships {
             let class = scene.class_of(spawn).expect("validated scene").clone();
             let id = sim.spawn(class, spawn.x_m, spawn.y_m, spawn.heading_rad)?;
@@ -68,12 +59,59 @@ impl Simulation {
         Ok(sim)
     }
 
+    /// The world of a validated scene at world time `start`, without the scene's ships (a
+    /// grid cell places those it owns itself).
+    pub fn without_ships(scene: &Scene, start: WorldTime) -> anyhow::Result<Self> {
+        let sea = SeaState::new(scene.world.clone())?;
+        // Ships sail in the local wind: the first spectrum's (the wind sea).
+        let w = &scene.world.spectra[0];
+        let wind = Wind { speed: w.wind_speed_mps, dir: w.wind_dir_rad };
+        Ok(Simulation {
+            sea,
+            ships: Vec::new(),
+            classes: scene.ship_classes.clone(),
+            wind,
+            time: start,
+            tick: 0,
+            next_id: 0,
+            counters: WorkCounters::default(),
+        })
+    }
+
+    /// Sets the id the next spawned ship gets (a grid cell starts at its own range).
+    pub fn set_next_id(&mut self, id: u32) {
+        self.next_id = id;
+    }
+
+    /// The id the next spawned ship gets.
+    pub fn next_id(&self) -> u32 {
+        self.next_id
+    }
+
+    /// Adds a ship whose state is at world time `entity.time_us` (restored from a store or
+    /// handed over by a neighbour); it steps from there at the next tick. Fails if the id is
+    /// taken.
+    pub fn insert(&mut self, entity: ShipEntity) -> anyhow::Result<()> {
+        if self.ships.iter().any(|s| s.id == entity.id) {
+            anyhow::bail!("ship {} is already here", entity.id);
+        }
+        self.ships.push(entity);
+        Ok(())
+    }
+
+    /// Takes a ship out of the world (handed to a neighbour).
+    pub fn remove(&mut self, id: u32) -> Option<ShipEntity> {
+        let i = self.ships.iter().position(|s| s.id == id)?;
+        Some(self.ships.remove(i))
+    }
+
     /// Adds a ship; returns its id.
     pub fn spawn(&mut self, class: ShipClass, x: f64, y: f64, heading: f64) -> anyhow::Result<u32> {
         let id = self.next_id;
         self.next_id += 1;
         let ship = Ship::new(class, x, y, heading)?;
-        self.ships.push(ShipEntity { id, ship, input: ShipInput::default(), sea_height_m: 0.0 });
+        let time_us = self.time.as_micros();
+        self.ships.push(ShipEntity { id, ship, input: ShipInput::default(), sea_height_m: 0.0, time_us });
         Ok(id)
     }
 
@@ -84,6 +122,15 @@ impl Simulation {
         let k = self.next_id as f64;
         let (r, a) = (60.0 + 15.0 * k, 2.399_963 * k); // golden angle
         self.spawn(class, r * a.cos(), r * a.sin(), a + std::f64::consts::FRAC_PI_2)
+    }
+
+    /// Adds a ship for the `k`-th new player of a grid cell at the cell's spawn point
+    /// `(x, y, heading)`: each player starts 30 m behind the one before, along the heading.
+    pub fn spawn_player_at(&mut self, at: (f64, f64, f64), k: u32) -> anyhow::Result<u32> {
+        let class = self.classes.first().cloned().unwrap_or_else(default_class);
+        let (x, y, heading) = at;
+        let back = 30.0 * k as f64;
+        self.spawn(class, x - back * heading.cos(), y - back * heading.sin(), heading)
     }
 
     /// Sets a ship's input (clamped); false if there is no such ship.
@@ -105,8 +152,7 @@ impl Simulation {
     /// 3. sail, fit planes and spring every ship against that sea;
     /// 4. measure the water height under every ship (sent in snapshots).
     pub fn advance_to(&mut self, t: WorldTime) {
-        let dt = (t.as_micros() - self.time.as_micros()) as f64 * 1e-6;
-        if dt <= 0.0 {
+        if t.as_micros() <= self.time.as_micros() {
             return;
         }
         self.time = t;
@@ -119,6 +165,12 @@ impl Simulation {
         self.counters.sea_updates += 1;
         let secs = t.as_secs_f64();
         for s in &mut self.ships {
+            // A ship handed over by a server that ticks ahead of us waits for our clock.
+            let dt = (t.as_micros() - s.time_us) as f64 * 1e-6;
+            if dt <= 0.0 {
+                continue;
+            }
+            s.time_us = t.as_micros();
             s.ship.step(dt, s.input, self.wind, &self.sea, secs);
             self.counters.buoyancy_fits += 1;
             s.sea_height_m = sea_height(&self.sea, s.ship.sail.x, s.ship.sail.y);

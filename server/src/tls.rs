@@ -14,7 +14,7 @@ use rustls::pki_types::{CertificateDer, PrivateKeyDer, PrivatePkcs8KeyDer};
 
 use swell_shared::net::protocol::ALPN;
 
-fn provider() -> Arc<rustls::crypto::CryptoProvider> {
+pub(crate) fn provider() -> Arc<rustls::crypto::CryptoProvider> {
     // DESIGN.md pins exactly one provider, ring. rustls 0.23.48 deprecates its constructor
     // because ring has no post-quantum key exchange; that is acceptable for game traffic.
     #[allow(deprecated)]
@@ -28,6 +28,11 @@ pub fn fingerprint(cert: &[u8]) -> String {
 
 /// A development certificate and the server configuration that presents it.
 pub fn server_config() -> anyhow::Result<(quinn::ServerConfig, CertificateDer<'static>)> {
+    server_config_alpn(ALPN)
+}
+
+/// [`server_config`] for another ALPN (the grid's server link uses its own).
+pub fn server_config_alpn(alpn: &[u8]) -> anyhow::Result<(quinn::ServerConfig, CertificateDer<'static>)> {
     let ck = rcgen::generate_simple_self_signed(vec!["localhost".to_string(), "127.0.0.1".to_string()])
         .context("generating the development certificate")?;
     let cert = CertificateDer::from(ck.cert.der().to_vec());
@@ -36,7 +41,7 @@ pub fn server_config() -> anyhow::Result<(quinn::ServerConfig, CertificateDer<'s
         .with_protocol_versions(&[&rustls::version::TLS13])?
         .with_no_client_auth()
         .with_single_cert(vec![cert.clone()], key)?;
-    tls.alpn_protocols = vec![ALPN.to_vec()];
+    tls.alpn_protocols = vec![alpn.to_vec()];
     let mut config = quinn::ServerConfig::with_crypto(Arc::new(QuicServerConfig::try_from(tls)?));
     config.transport_config(Arc::new(transport()));
     Ok((config, cert))
@@ -56,7 +61,7 @@ pub fn client_config(cert: CertificateDer<'static>) -> anyhow::Result<quinn::Cli
     Ok(config)
 }
 
-fn transport() -> quinn::TransportConfig {
+pub(crate) fn transport() -> quinn::TransportConfig {
     let mut t = quinn::TransportConfig::default();
     t.keep_alive_interval(Some(std::time::Duration::from_secs(1)));
     t.max_idle_timeout(Some(std::time::Duration::from_secs(10).try_into().expect("10 s fits")));

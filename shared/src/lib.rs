@@ -28,6 +28,7 @@ pub mod cascade;
 pub mod dispersion;
 pub mod ewave;
 pub mod foam;
+pub mod grid;
 pub mod hash;
 pub mod height;
 pub mod net;

@@ -32,7 +32,7 @@ impl ShipInput {
 }
 
 /// The polar diagram: boat speed / wind speed at full sail against the true wind angle.
-#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize, serde::Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct Polar {
     /// Below this angle off the wind (rad) the ship is in irons: speed ratio 0.
@@ -70,7 +70,7 @@ impl Polar {
 }
 
 /// Sailing performance of a ship class. All fields positive and finite.
-#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize, serde::Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct SailParams {
     /// Speed cap (m/s).

@@ -25,7 +25,7 @@ use super::rotation::{Quat, Vec3};
 pub const HALF_LIFE_OMEGA: f64 = 1.678_346_990_016_660_5;
 
 /// Spring tuning.
-#[derive(Debug, Clone, Copy, PartialEq, serde::Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Deserialize, serde::Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct SpringParams {
     /// Half-life of the error (s), see the module docs.

@@ -164,6 +164,19 @@ pub enum Event {
         /// Ship id.
         id: u32,
     },
+    /// Your ship sailed into another grid cell and that cell's server owns it now: connect
+    /// there and present the token; the pose continues on the same world time.
+    Migrate {
+        /// `host:port` of the new server (at most 256 bytes).
+        addr: String,
+        /// The new server's certificate (DER, at most 16 KiB), learned over the grid's
+        /// authenticated server link; trust exactly it there.
+        cert_der: Vec<u8>,
+        /// The resume token the new server accepts for the ship.
+        resume_token: u64,
+        /// The ship.
+        ship: u32,
+    },
     /// The server is going away.
     ServerShutdown {
         /// Human-readable reason (at most 256 bytes).

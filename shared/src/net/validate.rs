@@ -28,6 +28,8 @@ pub const MAX_EXPLOSION_ENERGY_J: f64 = 1e20;
 pub const MAX_TICK_HZ: f64 = 1e3;
 /// Longest accepted name / class / reason string (bytes).
 pub const MAX_STRING_BYTES: usize = 256;
+/// Longest accepted certificate in a [`Event::Migrate`] (bytes).
+pub const MAX_CERT_BYTES: usize = 16 * 1024;
 /// Longest accepted `world_toml` (bytes).
 pub const MAX_WORLD_TOML_BYTES: usize = 32 * 1024;
 /// Most ships accepted in one snapshot.
@@ -233,6 +235,17 @@ impl Validate for Event {
             }
             Event::ShipSpawned { class, .. } => string("ShipSpawned.class", class, MAX_STRING_BYTES),
             Event::ShipRemoved { .. } => Ok(()),
+            Event::Migrate { addr, cert_der, .. } => {
+                string("Migrate.addr", addr, MAX_STRING_BYTES)?;
+                if cert_der.len() > MAX_CERT_BYTES {
+                    return Err(ValidationError::TooMany {
+                        field: "Migrate.cert_der".into(),
+                        len: cert_der.len(),
+                        max: MAX_CERT_BYTES,
+                    });
+                }
+                Ok(())
+            }
             Event::ServerShutdown { reason } => string("ServerShutdown.reason", reason, MAX_STRING_BYTES),
         }
     }

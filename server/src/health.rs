@@ -1,0 +1,120 @@
+//! A plain HTTP health endpoint for orchestrators without an SDK (Kubernetes probes,
+//! compose health checks, load balancers): `GET /healthz` answers `200 ok` while the server
+//! serves and `503 draining` from the moment it starts to shut down (and `503 starting`
+//! before its first tick). Anything else is `404`. One request per connection, read with
+//! a time and size limit: the endpoint never holds more than a few KiB per caller.
+
+use std::net::SocketAddr;
+use std::sync::atomic::{AtomicU8, Ordering};
+use std::sync::Arc;
+use std::time::Duration;
+
+use anyhow::Context;
+use tokio::io::{AsyncReadExt, AsyncWriteExt};
+
+const STARTING: u8 = 0;
+const SERVING: u8 = 1;
+const DRAINING: u8 = 2;
+
+/// The server's health, as the endpoint reports it.
+#[derive(Debug, Default)]
+pub struct Health(AtomicU8);
+
+impl Health {
+    /// Starting (503).
+    pub fn new() -> Arc<Health> {
+        Arc::new(Health(AtomicU8::new(STARTING)))
+    }
+
+    /// Serving (200), unless already draining.
+    pub fn set_serving(&self, serving: bool) {
+        let to = if serving { SERVING } else { STARTING };
+        let _ = self.0.fetch_update(Ordering::AcqRel, Ordering::Acquire, |s| (s != DRAINING).then_some(to));
+    }
+
+    /// Draining (503) for good.
+    pub fn set_draining(&self) {
+        self.0.store(DRAINING, Ordering::Release);
+    }
+
+    /// The status line and body that `GET /healthz` gets now.
+    pub fn answer(&self) -> (&'static str, &'static str) {
+        match self.0.load(Ordering::Acquire) {
+            SERVING => ("200 OK", "ok\n"),
+            DRAINING => ("503 Service Unavailable", "draining\n"),
+            _ => ("503 Service Unavailable", "starting\n"),
+        }
+    }
+}
+
+/// Serves the endpoint on `bind` (port 0 picks one); returns the bound address.
+pub async fn serve(bind: SocketAddr, health: Arc<Health>) -> anyhow::Result<SocketAddr> {
+    let listener =
+        tokio::net::TcpListener::bind(bind).await.with_context(|| format!("binding the health endpoint {bind}"))?;
+    let addr = listener.local_addr()?;
+    tokio::spawn(async move {
+        while let Ok((stream, _)) = listener.accept().await {
+            let health = health.clone();
+            tokio::spawn(async move {
+                let _ = tokio::time::timeout(Duration::from_secs(2), answer(stream, &health)).await;
+            });
+        }
+    });
+    Ok(addr)
+}
+
+async fn answer(mut stream: tokio::net::TcpStream, health: &Health) -> std::io::Result<()> {
+    let mut buf = vec![0u8; 4096];
+    let mut len = 0;
+    while !buf[..len].windows(4).any(|w| w == b"\r\n\r\n") && len < buf.len() {
+        let n = stream.read(&mut buf[len..]).await?;
+        if n == 0 {
+            break;
+        }
+        len += n;
+    }
+    let head = String::from_utf8_lossy(&buf[..len]);
+    let mut words = head.split_whitespace();
+    let (status, body) = match (words.next(), words.next()) {
+        (Some("GET" | "HEAD"), Some("/healthz")) => health.answer(),
+        _ => ("404 Not Found", "not found\n"),
+    };
+    let reply = format!(
+        "HTTP/1.1 {status}\r\nContent-Type: text/plain\r\nContent-Length: {}\r\nConnection: close\r\n\r\n{body}",
+        body.len()
+    );
+    stream.write_all(reply.as_bytes()).await?;
+    stream.shutdown().await
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    async fn get(addr: SocketAddr, path: &str) -> String {
+        let mut s = tokio::net::TcpStream::connect(addr).await.unwrap();
+        s.write_all(format!("GET {path} HTTP/1.1\r\nHost: x\r\n\r\n").as_bytes()).await.unwrap();
+        let mut out = String::new();
+        s.read_to_string(&mut out).await.unwrap();
+        out
+    }
+
+    #[tokio::test]
+    async fn reports_starting_serving_draining() {
+        let h = Health::new();
+        let addr = serve("127.0.0.1:0".parse().unwrap(), h.clone()).await.unwrap();
+        assert!(get(addr, "/healthz").await.starts_with("HTTP/1.1 503"), "starting");
+        h.set_serving(true);
+        let ok = get(addr, "/healthz").await;
+        assert!(ok.starts_with("HTTP/1.1 200") && ok.ends_with("ok\n"), "{ok}");
+        assert!(get(addr, "/nope").await.starts_with("HTTP/1.1 404"));
+        h.set_draining();
+        h.set_serving(true);
+        assert!(get(addr, "/healthz").await.contains("503 Service Unavailable\r\n"), "draining is for good");
+        // Garbage and a silent caller do not hurt it.
+        let mut s = tokio::net::TcpStream::connect(addr).await.unwrap();
+        s.write_all(&[0xff; 5000]).await.unwrap();
+        let _silent = tokio::net::TcpStream::connect(addr).await.unwrap();
+        assert!(get(addr, "/healthz").await.starts_with("HTTP/1.1 503"));
+    }
+}
