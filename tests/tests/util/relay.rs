@@ -45,7 +45,13 @@ impl Draws {
 impl Relay {
     /// Starts relaying to `server` for at most `lifetime`.
     pub fn start(server: SocketAddr, link: Link, lifetime: Duration) -> Relay {
-        let front = UdpSocket::bind("127.0.0.1:0").expect("bind relay front");
+        Relay::start_at("127.0.0.1:0".parse().expect("address"), server, link, lifetime)
+    }
+
+    /// [`Relay::start`] with the front on a given address (to cut a link and restore it on
+    /// the same port).
+    pub fn start_at(front: SocketAddr, server: SocketAddr, link: Link, lifetime: Duration) -> Relay {
+        let front = UdpSocket::bind(front).expect("bind relay front");
         let back = UdpSocket::bind("127.0.0.1:0").expect("bind relay back");
         back.connect(server).expect("connect relay back");
         for s in [&front, &back] {
