@@ -469,6 +469,13 @@ mod tests {
     }
 
     #[test]
+    fn the_compose_grid_file_parses() {
+        let g = Grid::parse(include_str!("../../docker/grid-2x2.toml"), "docker/grid-2x2.toml").expect("valid");
+        assert_eq!((g.cols, g.rows, g.cells.len()), (2, 2, 4));
+        assert_eq!(g.cell(CellId { x: 1, y: 1 }).unwrap().link, "cell-1-1:5433");
+    }
+
+    #[test]
     fn errors_name_the_field_and_value() {
         let err = |t: String| Grid::parse(&t, "test").unwrap_err().to_string();
         let e = err(text(2, 1, 5.0).replace("cell_size_m = 100.0", "cell_size_m = -3.0"));
