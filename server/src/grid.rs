@@ -107,6 +107,8 @@ pub struct GridCell {
     /// Transfers found outgoing at start, to resolve.
     unresolved: Mutex<Vec<(u64, CellId, ShipRecord)>>,
     last_save: Mutex<Instant>,
+    /// Duration of the latest and the longest save of the owned ships, ms.
+    commit_ms: Mutex<(f64, f64)>,
     /// Ships taken back after a refused or aborted transfer, and until when they stay.
     cooldown: Mutex<HashMap<u32, Instant>>,
     host: OnceLock<Arc<dyn GridHost>>,
@@ -179,6 +181,7 @@ impl GridCell {
             epochs: Mutex::new(epochs),
             unresolved: Mutex::new(unresolved),
             last_save: Mutex::new(Instant::now()),
+            commit_ms: Mutex::new((0.0, 0.0)),
             cooldown: Mutex::new(HashMap::new()),
             host: OnceLock::new(),
         });
@@ -233,10 +236,19 @@ impl GridCell {
 
     /// Commits every owned ship's state now.
     pub fn save(&self, sim: &Simulation, tokens: &HashMap<u64, u32>) {
+        let t0 = Instant::now();
         if let Err(e) = self.store.save_owned(&self.records(sim, tokens), sim.next_id()) {
             error!(error = %e, "saving the ships failed");
         }
+        let ms = t0.elapsed().as_secs_f64() * 1e3;
+        let mut c = self.commit_ms.lock().expect("lock");
+        *c = (ms, c.1.max(ms));
         *self.last_save.lock().expect("lock") = Instant::now();
+    }
+
+    /// The latest and the longest save of the owned ships (one redb commit), ms.
+    pub fn commit_ms(&self) -> (f64, f64) {
+        *self.commit_ms.lock().expect("lock")
     }
 
     /// After each tick, under the server's lock: hands every ship that is now a neighbour's

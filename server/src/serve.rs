@@ -530,6 +530,10 @@ fn report(state: &State, w: &TickStats, json: bool) {
                 "tick": sim.tick_number(), "world_time_us": sim.time().as_micros(), "tick_mean_ms": mean,
                 "tick_max_ms": w.max_ms, "tick_late_ms": w.late_ms, "ticks_skipped": w.skipped,
                 "clients": st.clients.len(), "counters": sim.counters(), "ships": ships,
+                "grid": st.grid.as_ref().map(|g| serde_json::json!({
+                    "cell": g.cell().to_string(), "store_commit_ms": g.commit_ms().0,
+                    "store_commit_max_ms": g.commit_ms().1,
+                })),
             })
         );
     } else {

@@ -93,6 +93,7 @@ impl GridSetup {
             link_bind: self.links[x as usize],
             child: None,
             starts: 0,
+            extra: Vec::new(),
         }
     }
 }
@@ -107,6 +108,7 @@ struct Cell {
     link_bind: SocketAddr,
     child: Option<Child>,
     starts: u32,
+    extra: Vec<String>,
 }
 
 impl Cell {
@@ -138,6 +140,7 @@ impl Cell {
             .arg("--cert-out")
             .arg(self.cert())
             .args(["--link-bind", &self.link_bind.to_string()])
+            .args(&self.extra)
             .env("RUST_LOG", "info")
             .env_remove("SWELL_FAULT")
             .stdout(Stdio::from(
@@ -502,4 +505,42 @@ fn a_neighbour_with_the_wrong_secret_is_rejected() {
     assert_eq!(out.status.code(), Some(2));
     assert!(util::stderr(&out).contains("grid.hysteresis_m = -1"), "{}", util::stderr(&out));
     assert!(b.term().success());
+}
+
+#[test]
+fn health_endpoint_and_sigterm_drain() {
+    use std::io::{Read, Write};
+    let g = GridSetup::new("grid_health", std::f64::consts::FRAC_PI_2, None);
+    let mut a = g.cell(0);
+    let port = std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port();
+    a.extra = ["--health-port", &port.to_string(), "--grace-s", "3"].map(String::from).to_vec();
+    a.start(None);
+    let get = || {
+        let mut s = std::net::TcpStream::connect(("127.0.0.1", port)).ok()?;
+        s.write_all(b"GET /healthz HTTP/1.1\r\nHost: x\r\n\r\n").ok()?;
+        let mut out = String::new();
+        s.read_to_string(&mut out).ok()?;
+        Some(out)
+    };
+    let t0 = Instant::now();
+    while !get().is_some_and(|r| r.starts_with("HTTP/1.1 200")) {
+        assert!(t0.elapsed() < Duration::from_secs(10), "no 200 from /healthz: {:?}", get());
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    let c = client(g.addrs[0], &a.cert(), &["--duration", "30", "--sail", "1"]);
+    std::thread::sleep(Duration::from_secs(2));
+    let t0 = Instant::now();
+    assert!(a.term().success(), "SIGTERM did not end the cell cleanly");
+    let drain = t0.elapsed();
+    assert!(drain < Duration::from_millis(3500), "drain took {drain:?}, grace 3 s");
+    let s = summary(c);
+    assert_eq!(s["server_shutdown"], "SIGTERM", "{s}");
+    assert!(a.logs().contains("ships saved ships=1"), "{}", a.logs());
+    let last = a.status_lines(0).last().cloned().expect("status");
+    assert!(last["grid"]["store_commit_ms"].as_f64().is_some(), "{last}");
+    eprintln!(
+        "drain {drain:?}; store commit {} ms (max {} ms)",
+        last["grid"]["store_commit_ms"], last["grid"]["store_commit_max_ms"]
+    );
+    assert_eq!(a.dump()["ships"].as_array().unwrap().len(), 1);
 }
