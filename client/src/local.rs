@@ -67,6 +67,7 @@ pub fn windowed(connect: SocketAddr, cert: PathBuf, frames: Option<u64>, json: b
         hostile: 0,
         fire_at: None,
         edit_world: None,
+        helm_period_s: None,
         live: Some(live.clone()),
     };
     let session = live.clone();

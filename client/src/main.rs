@@ -108,6 +108,11 @@ struct Cli {
     /// (same seed; the server must take world edits).
     #[arg(long)]
     edit_world: Option<PathBuf>,
+    /// Scripted helm: alternate between +helm and -helm, a square wave of this period (s)
+    /// that starts at +helm for a quarter period, so the heading swings symmetrically about
+    /// the start heading (a zig-zag; the grid tests sail across a boundary with it).
+    #[arg(long)]
+    helm_period_s: Option<f64>,
     /// Test aid: hostile datagrams to send each tick alongside the real ones.
     #[arg(long, default_value_t = 0, hide = true)]
     hostile: u32,
@@ -167,6 +172,9 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             if !(cli.duration.is_finite() && cli.duration > 0.0 && cli.clock_skew_ms.is_finite()) {
                 anyhow::bail!("--duration must be positive and --clock-skew-ms finite");
             }
+            if let Some(p) = cli.helm_period_s.filter(|p| !(p.is_finite() && *p > 0.0)) {
+                anyhow::bail!("--helm-period-s {p}: must be a positive number of seconds");
+            }
             let opts = headless::HeadlessOptions {
                 connect,
                 cert,
@@ -181,6 +189,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 hostile: cli.hostile.min(100),
                 fire_at: cli.fire_at,
                 edit_world: cli.edit_world.as_deref().map(scene::load).transpose()?.map(|s| s.world),
+                helm_period_s: cli.helm_period_s,
                 live: None,
             };
             let rt = tokio::runtime::Builder::new_current_thread().enable_all().build()?;
