@@ -1,79 +1,94 @@
-//! Foam of the interactive waves, with the same math as wind-wave foam.
+//! Foam of the interactive waves: the wind-wave foam model ([`crate::foam`], its
+//! [`FoamParams`]) driven by the interactive Jacobian, so the renderer adds two energies of
+//! the same kind, made with the same tuning.
 //!
 //! With the choppy map `X = x + D(x)`, the Jacobian is
-//! `J = (1 + dDx/dx)(1 + dDy/dy) - (dDx/dy)(dDy/dx)` (central differences on
-//! the periodic grid). Per step:
-//! 1. injection `f += gain * max(0, threshold - J) * dt` (crests fold as J
-//!    drops below the threshold),
-//! 2. decay `f *= exp(-dt / decay_time)` (exact),
-//! 3. blur: one explicit diffusion step `f += beta * (mean of 4 neighbours - f)`
-//!    with `beta = min(4 blur dt / dx^2, 1/2)` (diffusivity `blur` m^2/s,
-//!    clamped for stability),
-//! 4. clamp to `[0, 1]`.
+//! `J = (1 + dDx/dx)(1 + dDy/dy) - (dDx/dy)(dDy/dx)` (central differences on the periodic
+//! grid; the wind-wave bands take theirs from their spectra). One step of `dt`, with the
+//! Jacobian at the new time, exactly as `shared::foam::FoamField::step` (here in `f64`):
+//!
+//! ```text
+//! a      = min(diffusion * dt, 0.2)                                    (explicit blur, stable)
+//! blur   = (1 - 4a) e[i] + a (e[left] + e[right] + e[up] + e[down])    (periodic)
+//! e'[i]  = min(1, exp(-dt / decay) blur + gain dt max(0, threshold - J[i]))
+//! ```
+//!
+//! The GPU kernel `foam` in `shaders/ewave.wgsl` is the same step in `f32`.
 
-/// Foam parameters.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct FoamConfig {
-    /// Jacobian below which foam is injected.
-    pub threshold: f64,
-    /// Injection rate per unit Jacobian deficit, 1/s.
-    pub gain: f64,
-    /// e-folding decay time, s.
-    pub decay_time: f64,
-    /// Blur diffusivity, m^2/s.
-    pub blur: f64,
-}
+pub use crate::foam::FoamParams;
 
-impl Default for FoamConfig {
-    fn default() -> Self {
-        Self { threshold: 0.7, gain: 4.0, decay_time: 3.0, blur: 0.05 }
+/// Advances `foam` by `dt` given the displacement fields at the new time.
+pub(crate) fn step(p: &FoamParams, foam: &mut [f64], dxf: &[f64], dyf: &[f64], n: usize, dx: f64, dt: f64) {
+    if !(dt.is_finite() && dt > 0.0) {
+        return;
+    }
+    let inv = 0.5 / dx;
+    let (thr, gain, decay, diffusion) =
+        (f64::from(p.threshold), f64::from(p.gain), f64::from(p.decay_s), f64::from(p.diffusion));
+    let a = (diffusion * dt).min(0.2);
+    let fade = (-dt / decay.max(1e-3)).exp();
+    let at = |f: &[f64], i: usize, j: usize| f[(j % n) * n + (i % n)];
+    let src = foam.to_vec();
+    for j in 0..n {
+        for i in 0..n {
+            let (ip, im, jp, jm) = (i + 1, i + n - 1, j + 1, j + n - 1);
+            let dxx = (at(dxf, ip, j) - at(dxf, im, j)) * inv;
+            let dxy = (at(dxf, i, jp) - at(dxf, i, jm)) * inv;
+            let dyx = (at(dyf, ip, j) - at(dyf, im, j)) * inv;
+            let dyy = (at(dyf, i, jp) - at(dyf, i, jm)) * inv;
+            let jac = (1.0 + dxx) * (1.0 + dyy) - dxy * dyx;
+            let idx = j * n + i;
+            let blur = (1.0 - 4.0 * a) * src[idx]
+                + a * (at(&src, ip, j) + at(&src, im, j) + at(&src, i, jp) + at(&src, i, jm));
+            let inject = gain * dt * (thr - jac).max(0.0);
+            let e = fade * blur + inject;
+            foam[idx] = if e.is_finite() { e.min(1.0) } else { 0.0 };
+        }
     }
 }
 
-impl FoamConfig {
-    /// Advances `foam` by `dt` given the displacement fields.
-    pub(crate) fn step(&self, foam: &mut [f64], dxf: &[f64], dyf: &[f64], n: usize, dx: f64, dt: f64) {
-        let inv = 0.5 / dx;
-        let decay = (-dt / self.decay_time).exp();
-        let at = |f: &[f64], i: usize, j: usize| f[(j % n) * n + (i % n)];
-        for j in 0..n {
-            for i in 0..n {
-                let (ip, im, jp, jm) = (i + 1, i + n - 1, j + 1, j + n - 1);
-                let dxx = (at(dxf, ip, j) - at(dxf, im, j)) * inv;
-                let dxy = (at(dxf, i, jp) - at(dxf, i, jm)) * inv;
-                let dyx = (at(dyf, ip, j) - at(dyf, im, j)) * inv;
-                let dyy = (at(dyf, i, jp) - at(dyf, i, jm)) * inv;
-                let jac = (1.0 + dxx) * (1.0 + dyy) - dxy * dyx;
-                let idx = j * n + i;
-                let inject = self.gain * (self.threshold - jac).max(0.0) * dt;
-                foam[idx] = (foam[idx] + inject) * decay;
-            }
-        }
-        let beta = (4.0 * self.blur * dt / (dx * dx)).min(0.5);
-        if beta > 0.0 {
-            let src = foam.to_vec();
-            for j in 0..n {
-                for i in 0..n {
-                    let mean = 0.25
-                        * (at(&src, i + 1, j) + at(&src, i + n - 1, j) + at(&src, i, j + 1) + at(&src, i, j + n - 1));
-                    let idx = j * n + i;
-                    foam[idx] = src[idx] + beta * (mean - src[idx]);
-                }
-            }
-        }
-        for f in foam.iter_mut() {
-            *f = if f.is_finite() { f.clamp(0.0, 1.0) } else { 0.0 };
-        }
-    }
+/// Finite tuning with a positive decay time and non-negative gain and diffusion.
+pub(crate) fn is_valid(p: &FoamParams) -> bool {
+    [p.threshold, p.gain, p.decay_s, p.diffusion].iter().all(|v| v.is_finite())
+        && p.gain >= 0.0
+        && p.decay_s > 0.0
+        && p.diffusion >= 0.0
+}
 
-    /// Finite, positive decay time, non-negative gain and blur.
-    pub(crate) fn is_valid(&self) -> bool {
-        self.threshold.is_finite()
-            && self.gain.is_finite()
-            && self.gain >= 0.0
-            && self.decay_time.is_finite()
-            && self.decay_time > 0.0
-            && self.blur.is_finite()
-            && self.blur >= 0.0
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::bands::BandSpec;
+    use crate::cascade::BandFields;
+    use crate::foam::FoamField;
+    use rustfft::num_complex::Complex32;
+
+    /// The eWave foam step and the wind-wave `FoamField::step` give the same energy (to f32
+    /// rounding) for the same Jacobian: one model. `Dx = c sin(2 pi x / 8)` with `Dy = 0`
+    /// has `J = 1 + dDx/dx`, which folds below the threshold on every eighth column.
+    #[test]
+    fn ewave_foam_is_the_wind_wave_foam_model() {
+        let (n, dx, dt) = (16, 1.0, 0.1);
+        let p = FoamParams::default();
+        let w = std::f64::consts::TAU / 8.0;
+        let dxf: Vec<f64> = (0..n * n).map(|i| 1.5 * (w * (i % n) as f64).sin()).collect();
+        let dyf = vec![0.0; n * n];
+        let spec = BandSpec { index: 0, patch_m: n as f64 * dx, n, k_min: 0.0, k_max: 1.0 };
+        let z = vec![Complex32::new(0.0, 0.0); n * n];
+        let mut band = BandFields { spec, packed: [z.clone(), z.clone(), z.clone(), z] };
+        for i in 0..n * n {
+            let (x, y) = (i % n, i / n);
+            let ddx = (dxf[y * n + (x + 1) % n] - dxf[y * n + (x + n - 1) % n]) * 0.5 / dx;
+            band.packed[2][i].im = ddx as f32; // Jxx; Jyy = Jxy = 0
+        }
+        let (mut ours, mut wind) = (vec![0.0; n * n], FoamField::new(n));
+        for _ in 0..30 {
+            step(&p, &mut ours, &dxf, &dyf, n, dx, dt);
+            wind.step(&band, dt, &p);
+        }
+        let most = ours.iter().fold(0.0f64, |m, &e| m.max(e));
+        assert!(most > 0.1, "the fold raised no foam: {most}");
+        let err = ours.iter().zip(wind.energy()).fold(0.0f64, |m, (a, &b)| m.max((a - f64::from(b)).abs()));
+        assert!(err < 1e-5, "eWave foam vs wind-wave foam: {err:e} (allowed 1e-5, f32 rounding)");
     }
 }

@@ -68,8 +68,8 @@
 //!
 //! # Damping and foam
 //! See [`DampingConfig`] (exact per-cell decay `exp(-sigma dt)`, applied before
-//! the wave operator in each step) and [`FoamConfig`] (Jacobian-driven
-//! injection, exponential decay, small diffusion blur).
+//! the wave operator in each step) and the foam module: the wind-wave foam model
+//! ([`FoamParams`]: Jacobian-driven injection, fade, blur) on the interactive Jacobian.
 
 mod damping;
 mod energy;
@@ -89,7 +89,7 @@ mod tests;
 
 pub use damping::DampingConfig;
 pub use error::EwaveError;
-pub use foam::FoamConfig;
+pub use foam::FoamParams;
 pub use npy::write_npy_f32;
 pub use scenarios::{explosion_scenario, kelvin_scenario, Metric, ScenarioResult};
 pub use solver::{EwaveConfig, EwaveSolver};

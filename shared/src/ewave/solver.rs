@@ -3,7 +3,7 @@
 use super::damping::DampingConfig;
 use super::error::EwaveError;
 use super::fft::{neg, Fft2};
-use super::foam::FoamConfig;
+use super::foam::{self, FoamParams};
 use super::operator::{ModeTable, Propagator};
 use super::sources::{add_explosion_response, add_hull_response, Explosion, HullSource};
 use super::{GRAVITY, WATER_DENSITY};
@@ -26,8 +26,8 @@ pub struct EwaveConfig {
     pub choppiness: f64,
     /// Absorbing border.
     pub damping: DampingConfig,
-    /// Foam parameters.
-    pub foam: FoamConfig,
+    /// Foam tuning: the wind-wave foam model's (see [`crate::foam`]).
+    pub foam: FoamParams,
 }
 
 impl EwaveConfig {
@@ -41,7 +41,7 @@ impl EwaveConfig {
             density: WATER_DENSITY,
             choppiness: 1.0,
             damping: DampingConfig::default(),
-            foam: FoamConfig::default(),
+            foam: FoamParams::default(),
         }
     }
 
@@ -69,7 +69,7 @@ impl EwaveConfig {
         if !(d.sigma_max.is_finite() && d.sigma_max >= 0.0) || d.width_cells > self.n / 2 {
             return Err(bad("damping: sigma_max >= 0, width_cells <= n/2"));
         }
-        if !self.foam.is_valid() {
+        if !foam::is_valid(&self.foam) {
             return Err(bad("foam parameters out of range"));
         }
         Ok(())
@@ -281,7 +281,7 @@ impl EwaveSolver {
         }
         std::mem::swap(&mut self.spec, &mut self.spec2);
         self.finish_spectral_step();
-        self.config.foam.step(&mut self.foam, &self.disp_x, &self.disp_y, n, self.config.dx, dt);
+        foam::step(&self.config.foam, &mut self.foam, &self.disp_x, &self.disp_y, n, self.config.dx, dt);
         for hull in self.hulls.iter_mut().filter(|h| h.is_valid()) {
             hull.position[0] += hull.velocity[0] * dt;
             hull.position[1] += hull.velocity[1] * dt;

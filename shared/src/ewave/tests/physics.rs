@@ -101,7 +101,7 @@ fn foam_injects_on_crests_and_decays() {
     let mut cfg = EwaveConfig::new(n, 1.0);
     cfg.damping = DampingConfig::off();
     cfg.choppiness = 1.0;
-    cfg.foam.blur = 0.0;
+    cfg.foam.diffusion = 0.0;
     let mut s = EwaveSolver::new(cfg, [0, 0]).unwrap();
     let k = 2.0 * PI / 16.0;
     let amp = 0.8 / k; // lambda k A = 0.8 -> J = 0.2 at the crest
@@ -114,7 +114,7 @@ fn foam_injects_on_crests_and_decays() {
     s.set_state(&vec![0.0; n * n], &vec![0.0; n * n]).unwrap();
     let before = s.foam().to_vec();
     s.step(0.5).unwrap();
-    let factor = (-0.5 / s.config().foam.decay_time).exp();
+    let factor = (-0.5 / f64::from(s.config().foam.decay_s)).exp();
     let err = before.iter().zip(s.foam()).fold(0.0f64, |m, (b, a)| m.max((b * factor - a).abs()));
     assert!(err < 1e-12, "decay allowed 1e-12, got {err:e}");
 }
