@@ -11,6 +11,8 @@
 //! water height under a world point and the surface there (displacement, slopes, Jacobian)
 //! computed from the scene's parameters alone, as every client and server does.
 
+mod ewave_bench;
+mod ewave_gpu;
 mod gpu;
 mod headless;
 mod render;
@@ -96,6 +98,8 @@ struct Cli {
 
 #[derive(Subcommand, Debug)]
 enum Command {
+    /// eWave on the CPU reference and the GPU side by side: ms/step and agreement.
+    EwaveBench(ewave_bench::EwaveBenchArgs),
     /// GPU against CPU: every band's displacement at t = 0, 1e4 and 1e9 s.
     GpuCheck {
         /// Scene file.
@@ -142,6 +146,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
         Some(Command::Probe { scene, x, y, time, bicubic, json }) => probe(scene, x, y, time, bicubic, json),
         Some(Command::GpuCheck { scene, json }) => gpu_check(scene, json),
+        Some(Command::EwaveBench(args)) => ewave_bench::run(&args),
         None if cli.headless => {
             let connect = cli.connect.context("--headless needs --connect ADDR:PORT")?;
             let cert = cli.cert.context("--headless needs --cert FILE (the server prints its path)")?;

@@ -31,7 +31,7 @@ impl DampingConfig {
     }
 
     /// Decay rate profile along one axis of `n` cells, 1/s.
-    pub(crate) fn profile(&self, n: usize) -> Vec<f64> {
+    pub fn profile(&self, n: usize) -> Vec<f64> {
         let w = self.width_cells as f64;
         (0..n)
             .map(|i| {

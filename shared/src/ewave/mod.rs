@@ -91,6 +91,7 @@ pub use damping::DampingConfig;
 pub use error::EwaveError;
 pub use foam::FoamParams;
 pub use npy::write_npy_f32;
+pub use operator::{ModeTable, Propagator};
 pub use scenarios::{explosion_scenario, kelvin_scenario, Metric, ScenarioResult};
 pub use solver::{EwaveConfig, EwaveSolver};
 pub use sources::{Explosion, HullSource};

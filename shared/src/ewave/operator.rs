@@ -29,16 +29,19 @@ pub(crate) fn sinc(x: f64) -> f64 {
 }
 
 /// Free propagator over `t`: `h' = c h + sh phi`, `phi' = c phi - sp h`.
-#[derive(Debug, Clone, Copy)]
-pub(crate) struct Propagator {
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Propagator {
+    /// `cos(w t)`.
     pub c: f64,
+    /// `a t sinc(w t)`, the `phi -> h` coefficient.
     pub sh: f64,
+    /// `g t sinc(w t)`, the `h -> phi` coefficient.
     pub sp: f64,
 }
 
 impl Propagator {
     /// Coefficients for angular frequency `w`, `a = w^2/g`, over time `t`.
-    pub(crate) fn new(w: f64, a: f64, g: f64, t: f64) -> Self {
+    pub fn new(w: f64, a: f64, g: f64, t: f64) -> Self {
         let x = w * t;
         let s = sinc(x);
         Self { c: x.cos(), sh: a * t * s, sp: g * t * s }
@@ -144,11 +147,14 @@ mod tests {
     }
 }
 
-/// Per-bin wavenumber and dispersion tables of one grid.
+/// Per-bin wavenumber and dispersion tables of one grid (what a GPU port uploads).
 #[derive(Debug, Clone)]
-pub(crate) struct ModeTable {
+pub struct ModeTable {
+    /// Cells per side.
     pub n: usize,
+    /// Cell size, m.
     pub dx: f64,
+    /// Gravity, m/s^2.
     pub g: f64,
     /// Signed wavenumber of each 1-D bin.
     pub k1: Vec<f64>,
@@ -159,7 +165,8 @@ pub(crate) struct ModeTable {
 }
 
 impl ModeTable {
-    pub(crate) fn new(n: usize, dx: f64, depth: f64, g: f64) -> Self {
+    /// The tables of an `n x n` grid of cell `dx` over water of `depth` (infinity allowed).
+    pub fn new(n: usize, dx: f64, depth: f64, g: f64) -> Self {
         let k1: Vec<f64> = (0..n).map(|m| super::fft::wavenumber(m, n, dx)).collect();
         let mut omega = vec![0.0; n * n];
         let mut a = vec![0.0; n * n];
@@ -176,7 +183,7 @@ impl ModeTable {
 
     /// True for bins on the Nyquist row or column.
     #[inline]
-    pub(crate) fn is_nyquist(&self, m: usize) -> bool {
+    pub fn is_nyquist(&self, m: usize) -> bool {
         m == self.n / 2
     }
 }

@@ -45,7 +45,8 @@ impl EwaveConfig {
         }
     }
 
-    fn validate(&self) -> Result<(), EwaveError> {
+    /// Checks every field (what [`EwaveSolver::new`] does), naming the one out of range.
+    pub fn validate(&self) -> Result<(), EwaveError> {
         let bad = EwaveError::InvalidConfig;
         if !(64..=1024).contains(&self.n) || !self.n.is_power_of_two() {
             return Err(bad("n must be a power of two in 64..=1024"));

@@ -84,6 +84,27 @@ impl Explosion {
     }
 }
 
+impl Explosion {
+    /// Spectral amplitude `A` of the crater on the grid of `modes` (`h(k) = -A exp(-k^2
+    /// sigma^2 / 2)` before the phase; negative: a crater), 0 for no energy.
+    ///
+    /// The unit crater's energy is `(rho dx^2 / (2 n^2)) g sum_k exp(-k^2 sigma^2)` over the
+    /// bins off the Nyquist lines and `k = 0`; the sum is separable,
+    /// `(sum_i exp(-k_i^2 sigma^2))^2 - 1`, so this costs `O(n)`, not `O(n^2)`.
+    pub fn amplitude(&self, modes: &ModeTable, density: f64) -> f64 {
+        let sigma = self.radius / 2.0;
+        let s1: f64 =
+            (0..modes.n).filter(|&i| !modes.is_nyquist(i)).map(|i| (-(modes.k1[i] * sigma).powi(2)).exp()).sum();
+        let sum = s1 * s1 - 1.0;
+        let n = modes.n;
+        let unit = density * modes.dx * modes.dx * modes.g * sum / (2.0 * (n * n) as f64);
+        if unit.is_nan() || unit <= 0.0 || self.energy <= 0.0 {
+            return 0.0;
+        }
+        -(self.energy / unit).sqrt()
+    }
+}
+
 /// `e^{-i k x}` for every 1-D bin.
 fn phases(modes: &ModeTable, x: f64) -> Vec<Complex64> {
     modes.k1.iter().map(|&k| Complex64::from_polar(1.0, -k * x)).collect()
@@ -151,18 +172,10 @@ pub(crate) fn add_explosion_response(
             (-expo).exp()
         }
     };
-    // Energy of the unit-amplitude crater: (rho dx^2 / (2 n^2)) sum g |shape|^2.
-    let mut sum = 0.0;
-    for j in 0..n {
-        for i in 0..n {
-            sum += shape(i, j).powi(2);
-        }
-    }
-    let unit = density * modes.dx * modes.dx * g * sum / (2.0 * (n * n) as f64);
-    if unit <= 0.0 || e.energy <= 0.0 {
+    let amp = e.amplitude(modes, density);
+    if amp == 0.0 {
         return;
     }
-    let amp = -(e.energy / unit).sqrt();
     let (px, py) = (phases(modes, rel[0]), phases(modes, rel[1]));
     for (j, pyj) in py.iter().enumerate() {
         for (i, pxi) in px.iter().enumerate() {

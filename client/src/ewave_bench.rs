@@ -1,0 +1,268 @@
+//! `swell-client ewave-bench --n N [--steps S] [--scenario kelvin|explosion] [--json]`: runs
+//! one scripted eWave scenario on the CPU reference (`swell_shared::ewave::EwaveSolver`, f64)
+//! and on the GPU ([`GpuEwave`], f32) side by side, and prints the milliseconds per step of
+//! each, the adapter, and their agreement (max |GPU - CPU| over max |CPU| for the height and
+//! the displacement, max |GPU - CPU| for the foam).
+//!
+//! The scenarios exercise every part of a step: `kelvin` is a hull crossing the grid at 30
+//! degrees with a strength ramp, the grid following it by whole cells every few steps;
+//! `explosion` is one explosion at the start (injected at once), one inside a step (queued),
+//! one reported late (injected with its age), and a recentring mid-run.
+//!
+//! GPU time is the GPU's own, from timestamp queries around each step's compute pass, when
+//! the adapter has `TIMESTAMP_QUERY`; otherwise it is wall time around submit and wait. The
+//! JSON says which (`gpu_timing`). The first step of each (which builds the step tables) is
+//! left out of the means.
+
+use std::time::Instant;
+
+use anyhow::Context;
+use clap::{Args, ValueEnum};
+use swell_shared::ewave::{DampingConfig, EwaveConfig, EwaveSolver, Explosion, HullSource};
+
+use crate::ewave_gpu::GpuEwave;
+use crate::gpu::{read_mapped, Gpu};
+
+/// Arguments of `swell-client ewave-bench`.
+#[derive(Args, Debug, Clone)]
+pub struct EwaveBenchArgs {
+    /// Cells per side (a power of two in 64..=512).
+    #[arg(long, default_value_t = 128)]
+    pub n: usize,
+    /// Steps to run (2..=1000).
+    #[arg(long, default_value_t = 40)]
+    pub steps: u32,
+    /// Which scripted run.
+    #[arg(long, value_enum, default_value_t = Scenario::Kelvin)]
+    pub scenario: Scenario,
+    /// One JSON object instead of text.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// The scripted runs.
+#[derive(ValueEnum, Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Scenario {
+    /// A moving hull (a Kelvin wake), the grid following it.
+    Kelvin,
+    /// Explosions now, inside a step and late, and a recentring.
+    Explosion,
+}
+
+/// Cell size, m, and step, s, of both scenarios.
+const DX: f64 = 1.0;
+const DT: f64 = 0.2;
+
+/// What one scripted step does before stepping, on either solver.
+enum Action {
+    Explode(Explosion),
+    Recentre([i64; 2]),
+}
+
+struct Script {
+    config: EwaveConfig,
+    hull: Option<HullSource>,
+    /// Actions before step `k` (sorted by `k`).
+    actions: Vec<(u32, Action)>,
+    /// Recentre on the hull every this many steps (0: never).
+    follow_every: u32,
+    /// Time at which the hull's strength ramp ends, s.
+    ramp_end: Option<f64>,
+}
+
+fn script(scenario: Scenario, n: usize, steps: u32) -> Script {
+    let mut config = EwaveConfig::new(n, DX);
+    config.damping = DampingConfig { width_cells: n / 16, sigma_max: 1.0 };
+    config.depth = 40.0;
+    config.choppiness = 1.3;
+    let mid = (n / 2) as f64 * DX;
+    match scenario {
+        Scenario::Kelvin => {
+            let heading = 30f64.to_radians();
+            let speed = 6.0;
+            let v = [speed * heading.cos(), speed * heading.sin()];
+            let mut hull = HullSource::new([mid - 20.0, mid - 12.0], v, 24.0, 6.0, 0.0);
+            hull.strength_rate = 2.0 / 4.0; // 2 m of pressure head (crests that fold) over 4 s
+            Script { config, hull: Some(hull), actions: Vec::new(), follow_every: 5, ramp_end: Some(4.0) }
+        }
+        Scenario::Explosion => {
+            let e = |x: f64, y: f64, time: f64| Explosion { position: [x, y], time, radius: 6.0, energy: 3.0e6 };
+            let late = steps / 2;
+            let actions = vec![
+                (0, Action::Explode(e(mid, mid, 0.0))),
+                (0, Action::Explode(e(mid + 25.0, mid - 10.0, 2.37 * DT))),
+                (late, Action::Explode(e(mid - 20.0, mid + 15.0, (f64::from(late) - 3.6) * DT))),
+                (late + 2, Action::Recentre([7, -5])),
+            ];
+            Script { config, hull: None, actions, follow_every: 0, ramp_end: None }
+        }
+    }
+}
+
+/// The world cell that puts `p` at the grid's centre.
+fn follow_cell(p: [f64; 2], n: usize) -> [i64; 2] {
+    let half = (n / 2) as i64;
+    [(p[0] / DX).floor() as i64 - half, (p[1] / DX).floor() as i64 - half]
+}
+
+/// Maximum of `|a - b|` and of `|b|` over two fields.
+fn diff(a: &[f32], b: &[f64]) -> (f64, f64) {
+    a.iter().zip(b).fold((0.0f64, 0.0f64), |(d, m), (&x, &y)| (d.max((f64::from(x) - y).abs()), m.max(y.abs())))
+}
+
+/// A device that has timestamp queries when its adapter offers them.
+fn gpu_with_timestamps() -> anyhow::Result<(Gpu, bool)> {
+    let instance = wgpu::Instance::new(wgpu::InstanceDescriptor::new_without_display_handle_from_env());
+    let adapter = pollster::block_on(instance.request_adapter(&wgpu::RequestAdapterOptions::default()))
+        .context("no GPU adapter (install a Vulkan driver; mesa-vulkan-drivers gives lavapipe)")?;
+    let info = adapter.get_info();
+    let timestamps = adapter.features().contains(wgpu::Features::TIMESTAMP_QUERY);
+    let required_features = if timestamps { wgpu::Features::TIMESTAMP_QUERY } else { wgpu::Features::empty() };
+    let desc = wgpu::DeviceDescriptor { required_features, ..Default::default() };
+    let (device, queue) = pollster::block_on(adapter.request_device(&desc))?;
+    Ok((Gpu { adapter: format!("{} ({:?})", info.name, info.backend), device, queue }, timestamps))
+}
+
+/// Runs the benchmark and prints its result.
+pub fn run(args: &EwaveBenchArgs) -> anyhow::Result<()> {
+    let n = args.n;
+    anyhow::ensure!(
+        n.is_power_of_two() && (64..=crate::ewave_gpu::MAX_N).contains(&n),
+        "--n {n}: must be a power of two in 64..={}",
+        crate::ewave_gpu::MAX_N
+    );
+    anyhow::ensure!((2..=1000).contains(&args.steps), "--steps {}: must be in 2..=1000", args.steps);
+    let s = script(args.scenario, n, args.steps);
+    let (gpu, timestamps) = gpu_with_timestamps()?;
+    let mut cpu = EwaveSolver::new(s.config, [0, 0])?;
+    let mut dev = GpuEwave::new(&gpu, s.config, [0, 0])?;
+    if let Some(h) = s.hull {
+        cpu.add_hull(h)?;
+        dev.add_hull(h)?;
+    }
+    let query = timestamps.then(|| {
+        gpu.device.create_query_set(&wgpu::QuerySetDescriptor {
+            label: Some("ewave steps"),
+            ty: wgpu::QueryType::Timestamp,
+            count: 2 * args.steps,
+        })
+    });
+    let (mut cpu_s, mut wall_s) = (0.0, 0.0);
+    let mut recentres = 0;
+    for k in 0..args.steps {
+        for (_, action) in s.actions.iter().filter(|(at, _)| *at == k) {
+            match action {
+                Action::Explode(e) => {
+                    cpu.add_explosion(*e)?;
+                    dev.add_explosion(*e)?;
+                }
+                Action::Recentre([x, y]) => {
+                    cpu.recentre(*x, *y);
+                    dev.recentre(*x, *y);
+                    recentres += 1;
+                }
+            }
+        }
+        if s.ramp_end.is_some_and(|t| cpu.time() + 1e-9 >= t) {
+            for h in cpu.hulls_mut().iter_mut().chain(dev.hulls_mut().iter_mut()) {
+                h.strength_rate = 0.0;
+            }
+        }
+        if s.follow_every > 0 && k > 0 && k % s.follow_every == 0 {
+            let [x, y] = follow_cell(cpu.hulls()[0].position, n);
+            anyhow::ensure!(follow_cell(dev.hulls()[0].position, n) == [x, y], "the hull tracks diverged");
+            cpu.recentre(x, y);
+            dev.recentre(x, y);
+            recentres += 1;
+        }
+        dev.wait()?;
+        let t0 = Instant::now();
+        cpu.step(DT)?;
+        let t1 = Instant::now();
+        let mut encoder = gpu.device.create_command_encoder(&Default::default());
+        let writes = query.as_ref().map(|q| wgpu::ComputePassTimestampWrites {
+            query_set: q,
+            beginning_of_pass_write_index: Some(2 * k),
+            end_of_pass_write_index: Some(2 * k + 1),
+        });
+        if writes.is_some() {
+            dev.encode_step(DT, &mut encoder, writes)?;
+            gpu.queue.submit([encoder.finish()]);
+        } else {
+            dev.step(DT)?;
+        }
+        dev.wait()?;
+        let t2 = Instant::now();
+        if k > 0 {
+            cpu_s += (t1 - t0).as_secs_f64();
+            wall_s += (t2 - t1).as_secs_f64();
+        }
+    }
+    anyhow::ensure!(
+        dev.time() == cpu.time() && dev.steps_run() == cpu.steps_run() && dev.config() == cpu.config(),
+        "the GPU and CPU runs disagree on time, steps or configuration"
+    );
+    anyhow::ensure!(dev.pending_explosions() == cpu.pending_explosions(), "explosion queues differ");
+    let timed = f64::from(args.steps - 1);
+    let gpu_ms = match &query {
+        Some(q) => {
+            let bytes = u64::from(2 * args.steps) * 8;
+            let resolve = gpu.device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some("timestamps"),
+                size: bytes,
+                usage: wgpu::BufferUsages::QUERY_RESOLVE | wgpu::BufferUsages::COPY_SRC,
+                mapped_at_creation: false,
+            });
+            let readback = gpu.device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some("timestamps readback"),
+                size: bytes,
+                usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+                mapped_at_creation: false,
+            });
+            let mut encoder = gpu.device.create_command_encoder(&Default::default());
+            encoder.resolve_query_set(q, 0..2 * args.steps, &resolve, 0);
+            encoder.copy_buffer_to_buffer(&resolve, 0, &readback, 0, bytes);
+            gpu.queue.submit([encoder.finish()]);
+            let ticks: Vec<u64> = read_mapped(&gpu.device, &readback)?;
+            let period_ns = f64::from(gpu.queue.get_timestamp_period());
+            let total: f64 = ticks.chunks(2).skip(1).map(|t| t[1].saturating_sub(t[0]) as f64).sum();
+            total * period_ns * 1e-6 / timed
+        }
+        None => wall_s * 1e3 / timed,
+    };
+    let f = dev.read()?;
+    let (dh, mh) = diff(&f.h, cpu.height());
+    let (dxx, mx) = diff(&f.disp_x, cpu.displacement_x());
+    let (dyy, my) = diff(&f.disp_y, cpu.displacement_y());
+    let (dfoam, mfoam) = diff(&f.foam, cpu.foam());
+    let rel = |d: f64, m: f64| if m > 0.0 { d / m } else { d };
+    let out = serde_json::json!({
+        "scenario": format!("{:?}", args.scenario).to_lowercase(),
+        "n": n,
+        "steps": args.steps,
+        "dt_s": DT,
+        "dx_m": DX,
+        "recentres": recentres,
+        "adapter": gpu.adapter,
+        "gpu_timing": if timestamps { "timestamp_query" } else { "wall_submit_wait" },
+        "cpu_ms_per_step": cpu_s * 1e3 / timed,
+        "gpu_ms_per_step": gpu_ms,
+        "gpu_wall_ms_per_step": wall_s * 1e3 / timed,
+        "agreement": {
+            "height_rel": rel(dh, mh),
+            "displacement_rel": rel(dxx.max(dyy), mx.max(my)),
+            "foam_abs": dfoam,
+            "height_max_m": mh,
+            "displacement_max_m": mx.max(my),
+            "foam_max": mfoam,
+        },
+        "origin": cpu.origin(),
+        "gpu_origin": dev.origin(),
+    });
+    if args.json {
+        println!("{out}");
+    } else {
+        println!("{}", serde_json::to_string_pretty(&out)?);
+    }
+    Ok(())
+}
