@@ -450,3 +450,18 @@ fn unshift(@builtin(global_invocation_id) id: vec3<u32>) {
     fields[n * n + idx] = fields[3u * n * n + idx];
     foam[idx] = foam_next[idx];
 }
+
+// For the renderer: (h, Dx, Dy, foam) of every cell into an rgba32float texture.
+@group(2) @binding(0) var surface: texture_storage_2d<rgba32float, write>;
+
+@compute @workgroup_size(8, 8, 1)
+fn export_surface(@builtin(global_invocation_id) id: vec3<u32>) {
+    let n = params.n;
+    if id.x >= n || id.y >= n {
+        return;
+    }
+    let idx = id.y * n + id.x;
+    let s = fields[idx];
+    let d = fields[n * n + idx];
+    textureStore(surface, vec2<u32>(id.x, id.y), vec4<f32>(s.x, d.x, d.y, foam[idx]));
+}

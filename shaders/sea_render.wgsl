@@ -29,6 +29,8 @@ struct Frame {
     foam_color: vec4<f32>,   // rgb, w unused
     misc: vec4<f32>,         // grid rings, grid spokes, exposure, unused
     bands: array<Band, 4>,
+    ewave: vec4<f32>,        // interactive waves: world x, y of cell (0, 0), cell size, N
+    ewave_misc: vec4<f32>,   // enabled, border fade width (cells), unused, unused
 }
 
 @group(0) @binding(0) var<uniform> frame: Frame;
@@ -62,6 +64,45 @@ fn sample_foam(b: u32, p: vec2<f32>) -> f32 {
 }
 
 const PI: f32 = 3.141592653589793;
+
+// Interactive waves (eWave, ewave.wgsl's `export`): (h, Dx, Dy, foam) per cell of a grid that
+// follows the player; added to the wind-wave sea inside its footprint, fading to zero over
+// the absorbing border.
+@group(2) @binding(0) var ewave_surface: texture_2d<f32>;
+
+// Bilinear (h, Dx, Dy, foam) of the interactive waves at world (x, y), faded at the border.
+fn sample_ewave(p: vec2<f32>) -> vec4<f32> {
+    let e = frame.ewave;
+    if frame.ewave_misc.x < 0.5 {
+        return vec4<f32>(0.0);
+    }
+    let n = i32(e.w);
+    let u = (p - e.xy) / e.z;
+    let edge = min(min(u.x, u.y), min(e.w - 1.0 - u.x, e.w - 1.0 - u.y));
+    if edge <= 0.0 {
+        return vec4<f32>(0.0);
+    }
+    let uf = floor(u);
+    let t = u - uf;
+    let base = vec2<i32>(uf);
+    var s = vec4<f32>(0.0);
+    for (var j = 0u; j < 4u; j++) {
+        let c = base + vec2<i32>(i32(j & 1u), i32(j >> 1u));
+        let w = select(1.0 - t.x, t.x, (j & 1u) == 1u) * select(1.0 - t.y, t.y, (j >> 1u) == 1u);
+        if c.x >= 0 && c.y >= 0 && c.x < n && c.y < n {
+            s += w * textureLoad(ewave_surface, c, 0);
+        }
+    }
+    return s * smoothstep(0.0, frame.ewave_misc.y, edge);
+}
+
+// Slope (dh/dx, dh/dy) of the interactive waves at world (x, y), central differences.
+fn ewave_slope(p: vec2<f32>) -> vec2<f32> {
+    let d = frame.ewave.z;
+    let sx = sample_ewave(p + vec2<f32>(d, 0.0)).x - sample_ewave(p - vec2<f32>(d, 0.0)).x;
+    let sy = sample_ewave(p + vec2<f32>(0.0, d)).x - sample_ewave(p - vec2<f32>(0.0, d)).x;
+    return vec2<f32>(sx, sy) / (2.0 * d);
+}
 
 fn fetch(b: u32, i: u32) -> vec2<f32> {
     switch b {
@@ -196,6 +237,8 @@ fn vs_sea(@builtin(vertex_index) vi: u32) -> VsOut {
             d += w * vec3<f32>(s.f1.x, s.f1.y, s.f0.x);
         }
     }
+    let iw = sample_ewave(xy);
+    d += vec3<f32>(iw.y, iw.z, iw.x);
     let world = vec3<f32>(xy + d.xy, d.z);
     var out: VsOut;
     out.clip = frame.view_proj * vec4<f32>(world, 1.0);
@@ -290,7 +333,16 @@ fn fs_sea(in: VsOut) -> @location(0) vec4<f32> {
         m2 += e2 + vec3<f32>(2.0 * m1.x * e1.x, 2.0 * m1.y * e1.y, m1.x * e1.y + m1.y * e1.x);
         m1 += e1;
     }
-    // Turbulent energy summed over bands, as the talk does.
+    // The interactive waves: one more layer of slope, height and foam, fully resolved.
+    if frame.ewave_misc.x > 0.5 {
+        let iw = sample_ewave(in.grid_xy);
+        let e1 = ewave_slope(in.grid_xy);
+        m2 += vec3<f32>(e1.x * e1.x, e1.y * e1.y, e1.x * e1.y) + vec3<f32>(2.0 * m1.x * e1.x, 2.0 * m1.y * e1.y, m1.x * e1.y + m1.y * e1.x);
+        m1 += e1;
+        height += iw.x;
+        foam += iw.w;
+    }
+    // Turbulent energy summed over bands (and the interactive waves), as the talk does.
     foam = clamp(foam, 0.0, 1.0);
     // Covariance (LEADR), with a capillary floor and foam's extra roughness.
     var sx2 = max(m2.x - m1.x * m1.x, 0.0) + 2e-4 + 0.02 * foam;

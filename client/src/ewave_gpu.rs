@@ -29,6 +29,9 @@ pub const EWAVE_WGSL: &str = include_str!("../../shaders/ewave.wgsl");
 /// Largest grid the GPU path takes (the FFT line lives in workgroup memory).
 pub const MAX_N: usize = 512;
 
+/// Format of [`GpuEwave::surface`]: `(h, Dx, Dy, foam)` per cell.
+pub const SURFACE_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba32Float;
+
 /// Coarse phase quantum, turns: `m * coarse` is exact in f32 for `|m| <= 512`.
 const COARSE: f64 = 4096.0;
 
@@ -95,6 +98,7 @@ struct Pipelines {
     foam_copy: wgpu::ComputePipeline,
     shift: wgpu::ComputePipeline,
     unshift: wgpu::ComputePipeline,
+    export: wgpu::ComputePipeline,
 }
 
 /// Tessendorf's eWave solver on the GPU (see the module docs).
@@ -120,6 +124,8 @@ pub struct GpuEwave {
     bind_layout: wgpu::BindGroupLayout,
     bind: wgpu::BindGroup,
     pass_bind: wgpu::BindGroup,
+    surface: wgpu::TextureView,
+    surface_bind: wgpu::BindGroup,
     pipes: Pipelines,
 }
 
@@ -193,9 +199,22 @@ impl GpuEwave {
                 count: None,
             }],
         });
+        let surface_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some("ewave surface"),
+            entries: &[wgpu::BindGroupLayoutEntry {
+                binding: 0,
+                visibility: wgpu::ShaderStages::COMPUTE,
+                ty: wgpu::BindingType::StorageTexture {
+                    access: wgpu::StorageTextureAccess::WriteOnly,
+                    format: SURFACE_FORMAT,
+                    view_dimension: wgpu::TextureViewDimension::D2,
+                },
+                count: None,
+            }],
+        });
         let layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
             label: Some("ewave"),
-            bind_group_layouts: &[Some(&bind_layout), Some(&pass_layout)],
+            bind_group_layouts: &[Some(&bind_layout), Some(&pass_layout), Some(&surface_layout)],
             immediate_size: 0,
         });
         let pipeline = |entry: &str| {
@@ -220,7 +239,25 @@ impl GpuEwave {
             foam_copy: pipeline("foam_copy"),
             shift: pipeline("shift"),
             unshift: pipeline("unshift"),
+            export: pipeline("export_surface"),
         };
+        let surface = device
+            .create_texture(&wgpu::TextureDescriptor {
+                label: Some("ewave surface"),
+                size: wgpu::Extent3d { width: n as u32, height: n as u32, depth_or_array_layers: 1 },
+                mip_level_count: 1,
+                sample_count: 1,
+                dimension: wgpu::TextureDimension::D2,
+                format: SURFACE_FORMAT,
+                usage: wgpu::TextureUsages::STORAGE_BINDING | wgpu::TextureUsages::TEXTURE_BINDING,
+                view_formats: &[],
+            })
+            .create_view(&Default::default());
+        let surface_bind = device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("ewave surface"),
+            layout: &surface_layout,
+            entries: &[wgpu::BindGroupEntry { binding: 0, resource: wgpu::BindingResource::TextureView(&surface) }],
+        });
         let scale = 1.0 / (n * n) as f32;
         let mut cfgs = vec![0u8; 4 * PASS_STRIDE as usize];
         for (offset, cfg) in [
@@ -295,6 +332,8 @@ impl GpuEwave {
             bind_layout,
             bind,
             pass_bind,
+            surface,
+            surface_bind,
             pipes,
         })
     }
@@ -336,6 +375,24 @@ impl GpuEwave {
     pub fn pending_explosions(&self) -> &[Explosion] {
         &self.pending
     }
+    /// `(h, Dx, Dy, foam)` per cell ([`SURFACE_FORMAT`], `n x n`, cell (i, j) at texel
+    /// (i, j)), rewritten by every step, injection and recentring: what the renderer samples.
+    pub fn surface(&self) -> &wgpu::TextureView {
+        &self.surface
+    }
+
+    /// Removes every hull and explosion and zeroes every field, keeping the grid's origin:
+    /// the layer starts again at `time` (s, the caller's clock).
+    pub fn reset(&mut self, time: f64) {
+        self.hulls.clear();
+        self.pending.clear();
+        self.time = time;
+        let mut encoder = self.device.create_command_encoder(&Default::default());
+        encoder.clear_buffer(&self.fields, 0, None);
+        encoder.clear_buffer(&self.foam, 0, None);
+        self.queue.submit([encoder.finish()]);
+    }
+
     /// Adds a hull (rejected if invalid).
     pub fn add_hull(&mut self, hull: HullSource) -> anyhow::Result<usize> {
         anyhow::ensure!(hull.is_valid(), "hull source with a non-finite value or a non-positive size: {hull:?}");
@@ -457,12 +514,14 @@ impl GpuEwave {
             let mut pass = encoder.begin_compute_pass(&Default::default());
             pass.set_bind_group(0, &self.bind, &[]);
             pass.set_bind_group(1, &self.pass_bind, &[FWD_SCRATCH]);
+            pass.set_bind_group(2, &self.surface_bind, &[]);
             self.cells(&mut pass, &self.pipes.explode);
             self.fft(&mut pass, INV_SCRATCH, 1);
             self.cells(&mut pass, &self.pipes.add_scratch);
             self.fft(&mut pass, FWD_SCRATCH, 1);
             self.cells(&mut pass, &self.pipes.displace);
             self.fft(&mut pass, INV_DISP, 1);
+            self.cells(&mut pass, &self.pipes.export);
         }
         self.queue.submit([encoder.finish()]);
         Ok(())
@@ -521,12 +580,14 @@ impl GpuEwave {
             });
             pass.set_bind_group(0, &self.bind, &[]);
             pass.set_bind_group(1, &self.pass_bind, &[FWD_SCRATCH]);
+            pass.set_bind_group(2, &self.surface_bind, &[]);
             self.cells(&mut pass, &self.pipes.damp);
             self.fft(&mut pass, FWD_SCRATCH, 1);
             self.cells(&mut pass, &self.pipes.operate);
             self.fft(&mut pass, INV_STATE, 2);
             self.cells(&mut pass, &self.pipes.foam_step);
             self.cells(&mut pass, &self.pipes.foam_copy);
+            self.cells(&mut pass, &self.pipes.export);
         }
         for hull in self.hulls.iter_mut().filter(|h| h.is_valid()) {
             hull.position[0] += hull.velocity[0] * dt;
@@ -556,8 +617,10 @@ impl GpuEwave {
             let mut pass = encoder.begin_compute_pass(&Default::default());
             pass.set_bind_group(0, &self.bind, &[]);
             pass.set_bind_group(1, &self.pass_bind, &[FWD_SCRATCH]);
+            pass.set_bind_group(2, &self.surface_bind, &[]);
             self.cells(&mut pass, &self.pipes.shift);
             self.cells(&mut pass, &self.pipes.unshift);
+            self.cells(&mut pass, &self.pipes.export);
         }
         self.queue.submit([encoder.finish()]);
     }

@@ -19,6 +19,7 @@ mod ewave_gpu;
 mod gpu;
 mod gpu_check;
 mod headless;
+mod interactive;
 mod local;
 mod offscreen;
 mod render;

@@ -8,6 +8,7 @@ use anyhow::Context;
 use swell_shared::{scene, WorldParams, WorldTime};
 
 use crate::gpu::Gpu;
+use crate::interactive::ShipTrack;
 use crate::render::{SeaRenderer, View};
 use crate::ships::ShipDraw;
 
@@ -60,8 +61,25 @@ pub fn run(args: OffscreenArgs) -> anyhow::Result<()> {
             })
         })
         .collect();
+    // Their wakes: each ship has sailed its heading at `OFFSCREEN_KNOTS_PER_SAIL` x its sail
+    // setting to where it starts at `t`; the interactive grid follows the first ship.
+    let tracks: Vec<ShipTrack> = scene
+        .ships
+        .iter()
+        .filter_map(|s| {
+            let c = scene.class_of(s)?;
+            let speed = OFFSCREEN_SPEED_PER_SAIL * s.sail.clamp(0.0, 1.0);
+            Some(ShipTrack {
+                position: [s.x_m, s.y_m],
+                velocity: [speed * s.heading_rad.cos(), speed * s.heading_rad.sin()],
+                heading: s.heading_rad,
+                size: [c.length_m, c.beam_m],
+                head_m: ShipTrack::head_for(c),
+            })
+        })
+        .collect();
     let (rgba, adapter, frame_ms) =
-        render_offscreen(Gpu::new()?, &scene.world, &ships, t, &view, size, bench_frames.unwrap_or(0))?;
+        render_offscreen(Gpu::new()?, &scene.world, &ships, &tracks, t, &view, size, bench_frames.unwrap_or(0))?;
     write_png(&out, &rgba, size)?;
     eprintln!("swell-client: {} ({}x{}) on {adapter}", out.display(), size.0, size.1);
     if let Some(n) = bench_frames {
@@ -80,13 +98,25 @@ pub fn run(args: OffscreenArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// Speed of a scene's ship per unit of sail in offscreen frames, m/s (no server sails them).
+const OFFSCREEN_SPEED_PER_SAIL: f64 = 12.0;
+
+/// Seconds of interactive waves before an offscreen frame: long enough for a wake to form
+/// behind a ship and for the start-up ring to leave the grid.
+const WAKE_SPIN_UP_S: f64 = 6.0;
+
 /// Renders one frame offscreen and returns it as RGBA8 (sRGB) rows, top to bottom, with the
 /// adapter's name; then, when `bench_frames > 0`, renders that many more frames (each a
 /// sea evaluation and a draw, waited for) and returns their mean wall time in ms.
+///
+/// `tracks` are the ships at `t`, moving at constant velocity: the interactive waves run over
+/// [`WAKE_SPIN_UP_S`] before `t` along those straight tracks, centred on the first track.
+#[allow(clippy::too_many_arguments)]
 pub fn render_offscreen(
     gpu: Gpu,
     world: &WorldParams,
     ships: &[ShipDraw],
+    tracks: &[ShipTrack],
     t: WorldTime,
     view: &View,
     (w, h): (u32, u32),
@@ -104,6 +134,20 @@ pub fn render_offscreen(
         r.queue().submit([encoder.finish()]);
     }
     r.last_time.set(Some(t.add_secs(-0.1)));
+    let t0 = t.as_micros() as f64 * 1e-6;
+    let at = |time: f64| -> Vec<ShipTrack> {
+        let dt = time - t0;
+        tracks
+            .iter()
+            .map(|s| ShipTrack {
+                position: [s.position[0] + s.velocity[0] * dt, s.position[1] + s.velocity[1] * dt],
+                ..*s
+            })
+            .collect()
+    };
+    let centre = |time: f64| at(time).first().map_or([view.camera[0], view.camera[1]], |s| s.position);
+    r.interactive.advance(t.add_secs(-WAKE_SPIN_UP_S), centre, at)?;
+    r.interactive.advance(t, centre, at)?;
     let texture = r.device().create_texture(&wgpu::TextureDescriptor {
         label: Some("offscreen"),
         size: wgpu::Extent3d { width: w, height: h, depth_or_array_layers: 1 },

@@ -7,6 +7,7 @@ use glam::{Mat4, Vec3};
 use swell_shared::{WorldParams, WorldTime};
 
 use crate::gpu::{Gpu, GpuSea};
+use crate::interactive::InteractiveWaves;
 use crate::ships::{ShipDraw, ShipLayer};
 
 /// The render shader's source (validated by naga in `cargo test`).
@@ -64,6 +65,10 @@ struct FrameUniform {
     foam_color: [f32; 4],
     misc: [f32; 4],
     bands: [BandUniform; 4],
+    /// Interactive waves: world x, y of cell (0, 0), m; cell size, m; cells per side.
+    ewave: [f32; 4],
+    /// Interactive waves: enabled (0 or 1), border fade width in cells, unused, unused.
+    ewave_misc: [f32; 4],
 }
 
 const RINGS: u32 = 256;
@@ -81,6 +86,9 @@ pub struct SeaRenderer {
     sky: wgpu::RenderPipeline,
     sea_pipeline: wgpu::RenderPipeline,
     ships: ShipLayer,
+    /// The interactive-wave layer (wakes and explosions) the sea shader adds.
+    pub(crate) interactive: InteractiveWaves,
+    ewave_bind: wgpu::BindGroup,
     depth: wgpu::TextureView,
     size: (u32, u32),
     uniform: FrameUniform,
@@ -148,9 +156,31 @@ impl SeaRenderer {
             label: Some("bands"),
             entries: &band_entries,
         });
+        let ewave_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some("interactive waves"),
+            entries: &[wgpu::BindGroupLayoutEntry {
+                binding: 0,
+                visibility: vf,
+                ty: wgpu::BindingType::Texture {
+                    sample_type: wgpu::TextureSampleType::Float { filterable: false },
+                    view_dimension: wgpu::TextureViewDimension::D2,
+                    multisampled: false,
+                },
+                count: None,
+            }],
+        });
+        let interactive = InteractiveWaves::new(&sea.gpu)?;
+        let ewave_bind = device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("interactive waves"),
+            layout: &ewave_layout,
+            entries: &[wgpu::BindGroupEntry {
+                binding: 0,
+                resource: wgpu::BindingResource::TextureView(interactive.ewave().surface()),
+            }],
+        });
         let layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
             label: Some("render"),
-            bind_group_layouts: &[Some(&frame_layout), Some(&band_layout)],
+            bind_group_layouts: &[Some(&frame_layout), Some(&band_layout), Some(&ewave_layout)],
             immediate_size: 0,
         });
         let frame = device.create_buffer(&wgpu::BufferDescriptor {
@@ -239,6 +269,8 @@ impl SeaRenderer {
             sky,
             sea_pipeline,
             ships,
+            interactive,
+            ewave_bind,
             depth,
             size,
             uniform,
@@ -313,6 +345,15 @@ impl SeaRenderer {
             self.last_time.get().map(|last| ((t.as_micros() - last.as_micros()) as f64 * 1e-6).clamp(0.0, 0.25));
         self.last_time.set(Some(t));
         self.sea.encode(t, foam_dt, &mut encoder)?;
+        let iw = &self.interactive;
+        let o = iw.origin_m();
+        let ewave = [o[0] as f32, o[1] as f32, InteractiveWaves::DX as f32, InteractiveWaves::N as f32];
+        let misc = [f32::from(u8::from(iw.enabled())), InteractiveWaves::BORDER_CELLS as f32, 0.0, 0.0];
+        self.queue().write_buffer(
+            &self.frame,
+            std::mem::offset_of!(FrameUniform, ewave) as u64,
+            bytemuck::cast_slice(&[ewave, misc]),
+        );
         {
             let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
                 label: Some("sea"),
@@ -336,6 +377,7 @@ impl SeaRenderer {
             });
             pass.set_bind_group(0, &self.frame_bind, &[]);
             pass.set_bind_group(1, &self.band_bind, &[]);
+            pass.set_bind_group(2, &self.ewave_bind, &[]);
             pass.set_pipeline(&self.sky);
             pass.draw(0..3, 0..1);
             pass.set_pipeline(&self.sea_pipeline);
