@@ -216,3 +216,69 @@ impl InteractiveWaves {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn max_abs(a: &[f32]) -> f32 {
+        a.iter().fold(0.0, |m, &v| m.max(v.abs()))
+    }
+
+    fn max_diff(a: &[f32], b: &[f32]) -> f32 {
+        a.iter().zip(b).fold(0.0, |d, (&x, &y)| d.max((x - y).abs()))
+    }
+
+    /// Two clients with different frame rates (60 Hz and an irregular 2.7 Hz) that hear of an
+    /// explosion at different moments before it goes off, one of them twice: the same steps on
+    /// world-time multiples, the same recentring, so bitwise the same field. (Late injection
+    /// is exact for the free waves, tested against the CPU by `client/tests/ewave_gpu.rs`;
+    /// the damped border and recentring act on the field before the event is heard, so a
+    /// late hearer differs there.) Needs an adapter (lavapipe in CI); with none it fails.
+    #[test]
+    fn clients_at_different_frame_rates_compute_the_same_field() {
+        let gpu = Gpu::new().expect("a GPU adapter (install mesa-vulkan-drivers for lavapipe)");
+        let (mut a, mut b) = (InteractiveWaves::new(&gpu).unwrap(), InteractiveWaves::new(&gpu).unwrap());
+        let t0 = 1000.0;
+        let ship = |time: f64| ShipTrack {
+            position: [10.0 * (time - t0), 3.0],
+            velocity: [10.0, 0.0],
+            heading: 0.0,
+            size: [20.0, 6.0],
+            head_m: 0.5,
+        };
+        let centre = |time: f64| ship(time).position;
+        let tracks = |time: f64| vec![ship(time)];
+        let boom = Explosion { position: [20.0, -15.0], time: t0 + 1.23, radius: 5.0, energy: 1e6 };
+        let at = |s: f64| WorldTime::from_secs_f64(s).unwrap();
+        let mut s = t0;
+        while s < t0 + 4.0 {
+            a.advance(at(s), centre, tracks).unwrap();
+            if s >= t0 + 0.5 && a.ewave.pending_explosions().is_empty() && !a.seen.contains(&7) {
+                a.add_explosion(7, boom).unwrap(); // heard early: queued, injected in its step
+            }
+            s += 1.0 / 60.0;
+        }
+        let mut s = t0;
+        while s < t0 + 4.0 {
+            b.advance(at(s), centre, tracks).unwrap();
+            if s >= t0 + 0.7 {
+                b.add_explosion(7, boom).unwrap(); // heard later, and again every frame after:
+            } // a resent event changes nothing
+            s += 0.37;
+        }
+        a.advance(at(t0 + 4.0), centre, tracks).unwrap();
+        b.advance(at(t0 + 4.0), centre, tracks).unwrap();
+        assert_eq!(a.ewave.time(), b.ewave.time());
+        assert_eq!(a.ewave.steps_run(), 40);
+        assert_eq!(a.ewave.origin(), b.ewave.origin());
+        assert_ne!(a.ewave.origin(), [-64, -64], "the grid followed the ship");
+        let (fa, fb) = (a.ewave.read().unwrap(), b.ewave.read().unwrap());
+        assert!(max_abs(&fa.h) > 0.05, "no waves to compare");
+        assert!(fa == fb, "the two clients' fields differ: max |h_a - h_b| = {:e}", max_diff(&fa.h, &fb.h));
+        // A NaN event is refused with its values named, and the layer is untouched.
+        let bad = Explosion { energy: f64::NAN, ..boom };
+        let e = b.add_explosion(8, bad).unwrap_err().to_string();
+        assert!(e.contains("explosion 8") && e.contains("NaN"), "{e}");
+    }
+}
