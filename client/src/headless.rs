@@ -168,6 +168,7 @@ type Checked = (i64, Vec<(f64, f64, f64)>, f64);
 #[derive(Debug)]
 struct Seas {
     seas: Vec<(i64, SeaState)>,
+    retired: swell_shared::sea::SeaCounters,
 }
 
 impl Seas {
@@ -176,12 +177,34 @@ impl Seas {
         &mut self.seas[i].1
     }
 
+    fn newest(&self) -> &SeaState {
+        &self.seas.last().expect("the Welcome's sea").1
+    }
+
+    /// The work of every sea this session built.
+    fn counters(&self) -> swell_shared::sea::SeaCounters {
+        let mut c = self.retired;
+        for (_, s) in &self.seas {
+            c.transforms += s.counters().transforms;
+            c.band_updates += s.counters().band_updates;
+        }
+        c
+    }
+
     fn change(&mut self, from_us: i64, sea: SeaState) {
         self.seas.push((from_us, sea));
         if self.seas.len() > 3 {
-            self.seas.remove(0); // snapshots older than two edits ago are long gone
+            // Snapshots older than two edits ago are long gone; keep its work in the counters.
+            let (_, old) = self.seas.remove(0);
+            self.retired.transforms += old.counters().transforms;
+            self.retired.band_updates += old.counters().band_updates;
         }
     }
+}
+
+/// The sea a client checks the server's heights on: the bands the server computes.
+fn check_sea(world: swell_shared::WorldParams, bands: &[swell_shared::sea::BandChoice]) -> anyhow::Result<SeaState> {
+    Ok(if bands.is_empty() { SeaState::new(world)? } else { SeaState::with_bands(world, bands)? })
 }
 
 /// Hull sizes by class name, from the Welcome.
@@ -225,7 +248,8 @@ pub async fn run(opts: HeadlessOptions) -> anyhow::Result<serde_json::Value> {
             l.hulls.insert(s.id, sizes.get(&s.class).copied().unwrap_or(DEFAULT_HULL));
         }
     }
-    let mut seas = Seas { seas: vec![(i64::MIN, SeaState::new(world)?)] };
+    // The server's snapshots carry the heights of the bands it computes: check on those.
+    let mut seas = Seas { seas: vec![(i64::MIN, check_sea(world, &welcome.sea_bands)?)], retired: Default::default() };
     let mut pending: Vec<ClientMessage> = opts
         .edit_world
         .iter()
@@ -308,10 +332,10 @@ pub async fn run(opts: HeadlessOptions) -> anyhow::Result<serde_json::Value> {
             }
             ev = events.recv() => match ev {
                 Some(ServerMessage::Event(Event::ServerShutdown { reason })) => { shutdown = Some(reason); break; }
-                Some(ServerMessage::Event(Event::WorldChanged { time_us, world_toml })) => {
+                Some(ServerMessage::Event(Event::WorldChanged { time_us, world_toml, sea_bands })) => {
                     let world = scene::world_from_toml(&world_toml, "WorldChanged.world_toml")?;
                     stats.world_changes += 1;
-                    seas.change(time_us, SeaState::new(world.clone())?);
+                    seas.change(time_us, check_sea(world.clone(), &sea_bands)?);
                     for (t, points, err) in stats.recent.iter_mut().filter(|(t, ..)| *t >= time_us) {
                         *err = sea_check(&mut seas, *t, points);
                     }
@@ -403,6 +427,16 @@ pub async fn run(opts: HeadlessOptions) -> anyhow::Result<serde_json::Value> {
             "world_changes_received": stats.world_changes,
             "requests_sent": stats.requests_sent,
             "server_shutdown": shutdown,
+            "sea_bands": seas.newest().band_choices(),
+            // What this client ran: its CPU check sea's transforms; it draws nothing, so no
+            // foam, spray or eWave (fields the renderer's counters share).
+            "counters": {
+                "cascade_transforms": seas.counters().transforms,
+                "band_updates": seas.counters().band_updates,
+                "foam_passes": 0,
+                "spray_passes": 0,
+                "ewave_steps": 0,
+            },
         }
     }))
 }

@@ -7,7 +7,9 @@ use std::path::PathBuf;
 use anyhow::Context;
 use swell_shared::{scene, WorldParams, WorldTime};
 
-use crate::gpu::Gpu;
+use swell_shared::planner::{self, ClientView, Role, RolePlan};
+
+use crate::gpu::{Gpu, GpuCounters};
 use crate::interactive::ShipTrack;
 use crate::render::{SeaRenderer, View};
 use crate::ships::ShipDraw;
@@ -29,11 +31,13 @@ pub struct OffscreenArgs {
     pub bench_frames: Option<u32>,
     /// One JSON object on stdout.
     pub json: bool,
+    /// Render everything instead of the scene's client plan (`swell_shared::planner`).
+    pub full: bool,
 }
 
 /// Renders the frame `args` describe and writes it.
 pub fn run(args: OffscreenArgs) -> anyhow::Result<()> {
-    let OffscreenArgs { scene, out, time, size, sun_elevation_deg, bench_frames, json } = args;
+    let OffscreenArgs { scene, out, time, size, sun_elevation_deg, bench_frames, json, full } = args;
     anyhow::ensure!(
         (1..=8192).contains(&size.0) && (1..=8192).contains(&size.1),
         "--width and --height must be 1 to 8192, not {}x{}",
@@ -78,8 +82,19 @@ pub fn run(args: OffscreenArgs) -> anyhow::Result<()> {
             })
         })
         .collect();
+    let plan = if full {
+        RolePlan::full(&scene.world, Role::Client)?
+    } else {
+        let v = ClientView {
+            eye_height_m: view.camera[2],
+            pitch_rad: view.pitch,
+            fov_y_rad: view.fov_y,
+            height_px: size.1,
+        };
+        planner::plan_scene(&scene, &v)?.client
+    };
     let frame =
-        render_offscreen(Gpu::new()?, &scene.world, &ships, &tracks, t, &view, size, bench_frames.unwrap_or(0))?;
+        render_offscreen(Gpu::new()?, &scene.world, &plan, &ships, &tracks, t, &view, size, bench_frames.unwrap_or(0))?;
     let (adapter, frame_ms) = (&frame.adapter, frame.frame_ms);
     write_png(&out, &frame.rgba, size)?;
     eprintln!("swell-client: {} ({}x{}) on {adapter}", out.display(), size.0, size.1);
@@ -92,7 +107,10 @@ pub fn run(args: OffscreenArgs) -> anyhow::Result<()> {
         let v = serde_json::json!({
             "adapter": adapter, "width": size.0, "height": size.1, "frames": n, "frame_ms": frame_ms,
             "gpu_pass_ms": passes, "timestamp_queries": frame.pass_ms.is_some(),
-            "spray_particles": frame.spray_particles, "spray_steps": frame.spray_steps,
+            "spray_particles": frame.spray_particles, "full": full, "bands": plan.bands, "foam": plan.foam,
+            "roughness_bands": plan.roughness_bands().iter().map(|b| b.0).collect::<Vec<_>>(),
+            // Everything the command ran: the 3 s foam pre-roll, the frame, the bench frames.
+            "counters": frame.counters,
         });
         if json {
             println!("{v}");
@@ -129,11 +147,11 @@ pub struct OffscreenFrame {
     pub pass_ms: Option<Vec<(&'static str, f64)>>,
     /// Spray particles alive in the frame.
     pub spray_particles: u32,
-    /// Spray steps run (the foam pre-roll's and the frame's).
-    pub spray_steps: u64,
+    /// The GPU work recorded over the whole command.
+    pub counters: GpuCounters,
 }
 
-/// Renders one frame offscreen; then, when `bench_frames > 0`, renders that many more frames
+/// Renders one frame of `plan` offscreen; then, when `bench_frames > 0`, renders that many more frames
 /// (each a sea evaluation and a draw, waited for) and measures their mean wall time and,
 /// where timestamp queries exist, their mean GPU time per pass.
 ///
@@ -143,6 +161,7 @@ pub struct OffscreenFrame {
 pub fn render_offscreen(
     gpu: Gpu,
     world: &WorldParams,
+    plan: &RolePlan,
     ships: &[ShipDraw],
     tracks: &[ShipTrack],
     t: WorldTime,
@@ -151,7 +170,7 @@ pub fn render_offscreen(
     bench_frames: u32,
 ) -> anyhow::Result<OffscreenFrame> {
     let format = wgpu::TextureFormat::Rgba8UnormSrgb;
-    let mut r = SeaRenderer::new(gpu, world, format, (w, h))?;
+    let mut r = SeaRenderer::with_plan(gpu, world, plan, format, (w, h))?;
     r.update(view);
     r.set_ships(ships);
     // Foam has memory: grow it over the 3 s before the frame (or since the epoch, when
@@ -233,8 +252,9 @@ pub fn render_offscreen(
             pass_ms = Some(sums.into_iter().map(|(n, s, c)| (n, s / f64::from(c))).collect());
         }
     }
-    let spray_steps = r.spray_steps();
-    Ok(OffscreenFrame { rgba, adapter: r.adapter().to_string(), frame_ms, pass_ms, spray_particles, spray_steps })
+    let mut counters = r.counters();
+    counters.spray_passes = r.spray_steps();
+    Ok(OffscreenFrame { rgba, adapter: r.adapter().to_string(), frame_ms, pass_ms, spray_particles, counters })
 }
 
 /// Writes RGBA8 pixels as a PNG.

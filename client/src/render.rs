@@ -6,7 +6,9 @@ use bytemuck::{Pod, Zeroable};
 use glam::{Mat4, Vec3};
 use swell_shared::{WorldParams, WorldTime};
 
-use crate::gpu::{Gpu, GpuSea};
+use swell_shared::planner::{Role, RolePlan};
+
+use crate::gpu::{Gpu, GpuCounters, GpuSea};
 use crate::interactive::InteractiveWaves;
 use crate::ships::{ShipDraw, ShipLayer};
 use crate::sprays::{SprayLayer, SprayStep};
@@ -170,9 +172,22 @@ fn set_band_uniforms(uniform: &mut FrameUniform, sea: &GpuSea) {
 }
 
 impl SeaRenderer {
-    /// A renderer of `world`'s sea into targets of `format` and `size`.
+    /// A renderer of `world`'s sea into targets of `format` and `size`: every band, foam on.
     pub fn new(gpu: Gpu, world: &WorldParams, format: wgpu::TextureFormat, size: (u32, u32)) -> anyhow::Result<Self> {
-        let sea = GpuSea::new(gpu, world)?;
+        Self::with_plan(gpu, world, &RolePlan::full(world, Role::Client)?, format, size)
+    }
+
+    /// A renderer that runs a client plan (`swell_shared::planner`): its bands at their
+    /// sizes, foam only if planned; bands planned as roughness enter the lighting by their
+    /// slope moments alone, as the shader treats any band below the pixel footprint.
+    pub fn with_plan(
+        gpu: Gpu,
+        world: &WorldParams,
+        plan: &RolePlan,
+        format: wgpu::TextureFormat,
+        size: (u32, u32),
+    ) -> anyhow::Result<Self> {
+        let sea = GpuSea::with_bands(gpu, world, &plan.bands, plan.foam)?;
         let device = &sea.gpu.device;
         let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
             label: Some("sea_render"),
@@ -289,6 +304,10 @@ impl SeaRenderer {
         let depth = depth_view(device, size);
         let mut uniform = FrameUniform::zeroed();
         set_band_uniforms(&mut uniform, &sea);
+        // Roughness-only bands: disabled slots (no fields) that keep their slope moments.
+        for (slot, (_, m)) in (sea.bands.len()..4).zip(plan.roughness_bands()) {
+            uniform.bands[slot].slope_var = [m[0] as f32, m[1] as f32, m[2] as f32, 0.0];
+        }
         let timer = PassTimer::new(&sea.gpu.device, &sea.gpu.queue, SPANS);
         Ok(SeaRenderer {
             sea,
@@ -302,7 +321,7 @@ impl SeaRenderer {
             ships,
             interactive,
             sprays,
-            sprays_enabled: true,
+            sprays_enabled: plan.spray,
             proj_scale: [1.0, 1.0],
             wind: wind_of(world),
             depth,
@@ -338,6 +357,11 @@ impl SeaRenderer {
     /// The adapter's description.
     pub fn adapter(&self) -> &str {
         self.sea.adapter()
+    }
+
+    /// The GPU work recorded so far.
+    pub fn counters(&self) -> GpuCounters {
+        self.sea.counters()
     }
 
     /// Resizes the depth buffer.

@@ -114,11 +114,12 @@ fn bench_frames_report_gpu_time_per_pass() {
 }
 
 /// Offscreen frame's JSON (one bench frame) of a scene at t = 30 s.
-fn offscreen_json(scene: &str) -> serde_json::Value {
+fn offscreen_json(scene: &str, extra: &[&str]) -> serde_json::Value {
     let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join(format!("../scenes/{scene}.toml"));
     let out_png = std::env::temp_dir().join(format!("swell-spray-{scene}-{}.png", std::process::id()));
     let out = Command::new(env!("CARGO_BIN_EXE_swell-client"))
         .args(["--offscreen", "--width", "96", "--height", "54", "--time", "30", "--bench-frames", "1", "--json"])
+        .args(extra)
         .arg("--scene")
         .arg(&path)
         .arg("--out")
@@ -131,16 +132,19 @@ fn offscreen_json(scene: &str) -> serde_json::Value {
     serde_json::from_slice(&out.stdout).unwrap()
 }
 
-/// Spray is born only on whitecaps: the storm throws it, the calm lake (whose slopes never
-/// fold the surface) has none, though both run the spray step every frame.
+/// Spray is born only on whitecaps: the storm throws it; the calm lake, whose slopes never
+/// fold the surface, has none even when the spray step runs every frame (`--full`), and its
+/// plan does not run the step at all.
 #[test]
 fn spray_lives_on_whitecaps_only() {
-    let storm = offscreen_json("storm");
-    let calm = offscreen_json("calm_lake");
-    eprintln!("storm {storm}\ncalm {calm}");
-    for v in [&storm, &calm] {
-        assert!(v["spray_steps"].as_u64().unwrap() >= 30, "the 3 s pre-roll steps spray: {v}");
-    }
+    let storm = offscreen_json("storm", &[]);
+    let calm_full = offscreen_json("calm_lake", &["--full"]);
+    let calm = offscreen_json("calm_lake", &[]);
+    eprintln!("storm {storm}\ncalm (full) {calm_full}\ncalm (planned) {calm}");
+    let passes = |v: &serde_json::Value| v["counters"]["spray_passes"].as_u64().unwrap();
+    assert!(passes(&storm) >= 30, "the 3 s pre-roll steps spray: {storm}");
     assert!(storm["spray_particles"].as_u64().unwrap() >= 10, "{storm}");
-    assert_eq!(calm["spray_particles"].as_u64().unwrap(), 0, "{calm}");
+    assert!(passes(&calm_full) >= 30, "{calm_full}");
+    assert_eq!(calm_full["spray_particles"].as_u64().unwrap(), 0, "{calm_full}");
+    assert_eq!(passes(&calm), 0, "the calm lake's plan has no spray: {calm}");
 }

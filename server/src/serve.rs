@@ -1,6 +1,6 @@
 //! The QUIC server: accepts connections, runs the tick loop, sends snapshots.
 //!
-//! One connection per client (ALPN `swell/1`). The client opens one bidirectional stream
+//! One connection per client (ALPN `swell/2`). The client opens one bidirectional stream
 //! for `Hello` / `Welcome` and the reliable events that follow; clock pings, inputs and
 //! snapshots travel as datagrams (see [`swell_shared::net::protocol`]). A connection's
 //! identity decides which ship its inputs steer; nothing in a payload can. A client that
@@ -56,6 +56,9 @@ pub struct ServerOptions {
     /// Take [`ClientMessage::EditWorld`] from clients (the client's embedded local server
     /// does; a dedicated server only with `--allow-world-edits`).
     pub allow_world_edits: bool,
+    /// Compute everything (every band at the scene's sizes) instead of the planner's server
+    /// plan.
+    pub full: bool,
 }
 
 /// Farthest a shot carries, m.
@@ -127,7 +130,18 @@ pub async fn serve(opts: ServerOptions) -> anyhow::Result<()> {
     info!(%addr, cert = %cert_path.display(), sha256 = %tls::fingerprint(cert.as_ref()), "listening; clients trust the certificate with --cert");
 
     let clock = opts.clock.unwrap_or_else(|| ServerClock::new(opts.start_time));
-    let sim = Simulation::new(&opts.scene, opts.start_time)?;
+    let sim = if opts.full {
+        Simulation::full(&opts.scene, opts.start_time)?
+    } else {
+        Simulation::new(&opts.scene, opts.start_time)?
+    };
+    let sea_bands = sim.sea_bands();
+    if opts.json {
+        let bands: Vec<_> = sea_bands.iter().map(|b| serde_json::json!({ "index": b.index, "n": b.n })).collect();
+        let features: Vec<_> =
+            sim.plan().features.iter().map(|f| serde_json::json!({ "name": f.name, "enabled": f.enabled })).collect();
+        println!("{}", serde_json::json!({ "plan": { "full": opts.full, "bands": bands, "features": features } }));
+    }
     let world_toml = scene::world_to_toml(&opts.scene.world)?;
     let state: State = Arc::new(Mutex::new(Shared {
         sim,
@@ -230,7 +244,7 @@ async fn connection(
         let _ = send.finish();
         anyhow::bail!("rejected: {e}");
     }
-    let (ship, token, resumed, world_toml, ship_classes, ships) = {
+    let (ship, token, resumed, world_toml, ship_classes, ships, sea_bands) = {
         let mut st = state.lock().expect("state lock");
         let known = hello.resume_token.and_then(|t| st.tokens.get(&t).copied().map(|s| (s, t)));
         let taken = known.is_some_and(|(s, _)| st.clients.values().any(|c| c.ship == s));
@@ -260,7 +274,7 @@ async fn connection(
             })
             .collect::<Vec<_>>();
         let ships = st.sim.ships().iter().map(|e| ShipClassOf { id: e.id, class: e.ship.class.name.clone() }).collect();
-        (ship, token, resumed, st.world_toml.clone(), classes, ships)
+        (ship, token, resumed, st.world_toml.clone(), classes, ships, st.sim.sea_bands())
     };
     frame::write(
         &mut send,
@@ -276,6 +290,7 @@ async fn connection(
             ship_classes,
             ships,
             world_edits: welcome.world_edits,
+            sea_bands,
         }),
     )
     .await?;
@@ -420,7 +435,7 @@ fn on_request(state: &State, clock: ServerClock, id: usize, ship: u32, allow_wor
             st.counts.world_edits += 1;
             st.world_toml = world_toml.clone();
             info!(conn = id, "world edited");
-            let ev = Event::WorldChanged { time_us: now.as_micros(), world_toml };
+            let ev = Event::WorldChanged { time_us: now.as_micros(), world_toml, sea_bands: st.sim.sea_bands() };
             for c in st.clients.values() {
                 let _ = c.events.send(ev.clone());
             }

@@ -80,6 +80,7 @@ pub fn server_messages() -> Vec<ServerMessage> {
             ship_classes: vec![ShipClassInfo { name: "sloop".into(), length_m: 18.0, beam_m: 5.5, depth_m: 3.2 }],
             ships: vec![ShipClassOf { id: 5, class: "sloop".into() }],
             world_edits: false,
+            sea_bands: vec![crate::sea::BandChoice { index: 0, n: 128 }, crate::sea::BandChoice { index: 2, n: 32 }],
         }),
         ServerMessage::Rejected { reason: "version".into() },
         ServerMessage::Pong(ClockPong { seq: 9, client_send_us: 1, server_recv_us: 2, server_send_us: 3 }),
@@ -92,6 +93,10 @@ pub fn server_messages() -> Vec<ServerMessage> {
         ServerMessage::Event(Event::ShipSpawned { id: 5, class: "sloop".into() }),
         ServerMessage::Event(Event::ShipRemoved { id: 4 }),
         ServerMessage::Event(Event::ServerShutdown { reason: "maintenance".into() }),
-        ServerMessage::Event(Event::WorldChanged { time_us: 12_000_000, world_toml: "[ocean]\n".into() }),
+        ServerMessage::Event(Event::WorldChanged {
+            time_us: 12_000_000,
+            world_toml: "[ocean]\n".into(),
+            sea_bands: vec![crate::sea::BandChoice { index: 1, n: 64 }],
+        }),
     ]
 }
