@@ -11,10 +11,15 @@
 //! - `swell-client gpu-check --scene S [--json]`: GPU against CPU ([`gpu_check`]).
 //! - `swell-client probe --scene S --x X --y Y --time T [--bicubic] [--json]`: the water height
 //!   under a world point and the surface there, from the scene's parameters alone.
+//! - `swell-client ewave-bench --n N [--steps S] [--json]`: eWave on the CPU reference and the
+//!   GPU, ms/step and agreement ([`ewave_bench`]).
 
+mod ewave_bench;
+mod ewave_gpu;
 mod gpu;
 mod gpu_check;
 mod headless;
+mod interactive;
 mod local;
 mod offscreen;
 mod panel;
@@ -120,6 +125,8 @@ struct Cli {
 
 #[derive(Subcommand, Debug)]
 enum Command {
+    /// eWave on the CPU reference and the GPU side by side: ms/step and agreement.
+    EwaveBench(ewave_bench::EwaveBenchArgs),
     /// GPU against CPU: every band's displacement at t = 0, 1e4 and 1e9 s.
     GpuCheck {
         /// Scene file.
@@ -166,6 +173,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
         Some(Command::Probe { scene, x, y, time, bicubic, json }) => probe(scene, x, y, time, bicubic, json),
         Some(Command::GpuCheck { scene, json }) => gpu_check::run(scene, json),
+        Some(Command::EwaveBench(args)) => ewave_bench::run(&args),
         None if cli.headless => {
             let connect = cli.connect.context("--headless needs --connect ADDR:PORT")?;
             let cert = cli.cert.context("--headless needs --cert FILE (the server prints its path)")?;

@@ -9,6 +9,7 @@ use swell_shared::{WorldParams, WorldTime};
 use swell_shared::planner::{Role, RolePlan};
 
 use crate::gpu::{Gpu, GpuCounters, GpuSea};
+use crate::interactive::InteractiveWaves;
 use crate::ships::{ShipDraw, ShipLayer};
 use crate::sprays::{SprayLayer, SprayStep};
 use crate::timing::PassTimer;
@@ -72,6 +73,10 @@ struct FrameUniform {
     foam_color: [f32; 4],
     misc: [f32; 4],
     bands: [BandUniform; 4],
+    /// Interactive waves: world x, y of cell (0, 0), m; cell size, m; cells per side.
+    ewave: [f32; 4],
+    /// Interactive waves: enabled (0 or 1), border fade width in cells, unused, unused.
+    ewave_misc: [f32; 4],
 }
 
 const RINGS: u32 = 256;
@@ -90,6 +95,8 @@ pub struct SeaRenderer {
     sky: wgpu::RenderPipeline,
     sea_pipeline: wgpu::RenderPipeline,
     ships: ShipLayer,
+    /// The interactive-wave layer (wakes and explosions) the sea shader adds.
+    pub(crate) interactive: InteractiveWaves,
     sprays: Option<SprayLayer>,
     sprays_enabled: bool,
     /// The projection's x and y scale, for the spray discs.
@@ -130,20 +137,27 @@ fn wind_of(world: &WorldParams) -> (f32, f32) {
 }
 
 /// The band fields and foam of `sea` as the render shader's group 1.
-fn band_bind_group(device: &wgpu::Device, layout: &wgpu::BindGroupLayout, sea: &GpuSea) -> wgpu::BindGroup {
+fn band_bind_group(
+    device: &wgpu::Device,
+    layout: &wgpu::BindGroupLayout,
+    sea: &GpuSea,
+    interactive: &InteractiveWaves,
+) -> wgpu::BindGroup {
     // Bands beyond the world's count bind band 0's buffer and are disabled in the uniform.
-    device.create_bind_group(&wgpu::BindGroupDescriptor {
-        label: Some("bands"),
-        layout,
-        entries: &(0..8)
-            .map(|i| {
-                // Bindings 0-3: each band's fields; 4-7: its foam energy.
-                let b = &sea.bands[(i % 4).min(sea.bands.len() - 1)];
-                let buffer = if i < 4 { &b.fields } else { &b.foam };
-                wgpu::BindGroupEntry { binding: i as u32, resource: buffer.as_entire_binding() }
-            })
-            .collect::<Vec<_>>(),
-    })
+    let mut entries: Vec<_> = (0..8)
+        .map(|i| {
+            // Bindings 0-3: each band's fields; 4-7: its foam energy.
+            let b = &sea.bands[(i % 4).min(sea.bands.len() - 1)];
+            let buffer = if i < 4 { &b.fields } else { &b.foam };
+            wgpu::BindGroupEntry { binding: i as u32, resource: buffer.as_entire_binding() }
+        })
+        .collect();
+    // Binding 8: the interactive waves' (h, Dx, Dy, foam).
+    entries.push(wgpu::BindGroupEntry {
+        binding: 8,
+        resource: wgpu::BindingResource::TextureView(interactive.ewave().surface()),
+    });
+    device.create_bind_group(&wgpu::BindGroupDescriptor { label: Some("bands"), layout, entries: &entries })
 }
 
 /// Each band's geometry and slope variance in the frame uniform; bands the world lacks off.
@@ -195,7 +209,7 @@ impl SeaRenderer {
             label: Some("frame"),
             entries: &[uniform_entry(0, vf), uniform_entry(1, vf)],
         });
-        let band_entries: Vec<_> = (0..8)
+        let mut band_entries: Vec<_> = (0..8)
             .map(|b| wgpu::BindGroupLayoutEntry {
                 binding: b,
                 visibility: vf,
@@ -207,10 +221,21 @@ impl SeaRenderer {
                 count: None,
             })
             .collect();
+        band_entries.push(wgpu::BindGroupLayoutEntry {
+            binding: 8,
+            visibility: vf,
+            ty: wgpu::BindingType::Texture {
+                sample_type: wgpu::TextureSampleType::Float { filterable: false },
+                view_dimension: wgpu::TextureViewDimension::D2,
+                multisampled: false,
+            },
+            count: None,
+        });
         let band_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
             label: Some("bands"),
             entries: &band_entries,
         });
+        let interactive = InteractiveWaves::new(&sea.gpu)?;
         let layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
             label: Some("render"),
             bind_group_layouts: &[Some(&frame_layout), Some(&band_layout)],
@@ -236,7 +261,7 @@ impl SeaRenderer {
                 wgpu::BindGroupEntry { binding: 1, resource: inv_view_proj.as_entire_binding() },
             ],
         });
-        let band_bind = band_bind_group(device, &band_layout, &sea);
+        let band_bind = band_bind_group(device, &band_layout, &sea, &interactive);
         let pipeline = |vs: &str, fs: &str, depth_write: bool| {
             device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
                 label: Some(vs),
@@ -294,6 +319,7 @@ impl SeaRenderer {
             sky,
             sea_pipeline,
             ships,
+            interactive,
             sprays,
             sprays_enabled: plan.spray,
             proj_scale: [1.0, 1.0],
@@ -310,7 +336,7 @@ impl SeaRenderer {
     /// starts again from calm water.
     pub fn set_world(&mut self, world: &WorldParams) -> anyhow::Result<()> {
         self.sea = GpuSea::new(self.sea.gpu.clone(), world)?;
-        self.band_bind = band_bind_group(&self.sea.gpu.device, &self.band_layout, &self.sea);
+        self.band_bind = band_bind_group(&self.sea.gpu.device, &self.band_layout, &self.sea, &self.interactive);
         set_band_uniforms(&mut self.uniform, &self.sea);
         self.wind = wind_of(world);
         self.queue().write_buffer(&self.frame, 0, bytemuck::bytes_of(&self.uniform));
@@ -433,6 +459,15 @@ impl SeaRenderer {
             timer.begin_frame();
         }
         self.encode_compute(t, &mut encoder)?;
+        let iw = &self.interactive;
+        let o = iw.origin_m();
+        let ewave = [o[0] as f32, o[1] as f32, InteractiveWaves::DX as f32, InteractiveWaves::N as f32];
+        let misc = [f32::from(u8::from(iw.enabled())), InteractiveWaves::BORDER_CELLS as f32, 0.0, 0.0];
+        self.queue().write_buffer(
+            &self.frame,
+            std::mem::offset_of!(FrameUniform, ewave) as u64,
+            bytemuck::cast_slice(&[ewave, misc]),
+        );
         let timer = self.timer.as_ref();
         {
             let timestamp_writes = timer.and_then(|tm| tm.render_writes(tm.span("sea draw")));
