@@ -61,8 +61,9 @@ pub struct HeadlessOptions {
 /// Explosions kept for a window that has not taken them yet.
 const MAX_PENDING_EXPLOSIONS: usize = 256;
 
-/// A ship's hull size when its class is not known: a mid-sized ship.
-pub const DEFAULT_HULL: [f32; 3] = [32.0, 8.5, 6.4];
+/// A ship's hull (length, beam, depth, equilibrium draft, m) when its class is not known: a
+/// mid-sized ship.
+pub const DEFAULT_HULL: [f32; 4] = [32.0, 8.5, 6.4, 2.6];
 
 /// What a running session shares with the window that draws it.
 #[derive(Debug)]
@@ -73,8 +74,8 @@ pub struct Live {
     pub world_version: u64,
     /// Whether the server takes world edits.
     pub world_edits: bool,
-    /// Length, beam and depth of each ship, m, from its class.
-    pub hulls: std::collections::HashMap<u32, [f32; 3]>,
+    /// Length, beam, depth and equilibrium draft of each ship, m, from its class.
+    pub hulls: std::collections::HashMap<u32, [f32; 4]>,
     /// Explosions received and not yet taken by the window.
     pub explosions: Vec<Event>,
     /// Reliable requests (shots, world edits) for the session to send.
@@ -213,8 +214,8 @@ fn check_sea(world: swell_shared::WorldParams, bands: &[swell_shared::sea::BandC
 }
 
 /// Hull sizes by class name, from the Welcome.
-fn class_sizes(w: &Welcome) -> std::collections::HashMap<String, [f32; 3]> {
-    w.ship_classes.iter().map(|c| (c.name.clone(), [c.length_m, c.beam_m, c.depth_m])).collect()
+fn class_sizes(w: &Welcome) -> std::collections::HashMap<String, [f32; 4]> {
+    w.ship_classes.iter().map(|c| (c.name.clone(), [c.length_m, c.beam_m, c.depth_m, c.draft_m])).collect()
 }
 
 /// Snapshots missing between the first and the last tick seen on one connection.

@@ -68,6 +68,8 @@ pub struct InteractiveWaves {
     /// Explosions received, world time (kept a minute for a restart).
     recent: Vec<Explosion>,
     enabled: bool,
+    /// Steps run (a counter for plans and tests).
+    steps: u64,
 }
 
 impl std::fmt::Debug for InteractiveWaves {
@@ -102,12 +104,18 @@ impl InteractiveWaves {
             seen: HashSet::new(),
             recent: Vec::new(),
             enabled: false,
+            steps: 0,
         })
     }
 
     /// The solver.
     pub fn ewave(&self) -> &GpuEwave {
         &self.ewave
+    }
+
+    /// Steps run since the layer was made.
+    pub fn steps(&self) -> u64 {
+        self.steps
     }
 
     /// Whether `advance` has run (the renderer draws nothing of the layer before).
@@ -124,7 +132,6 @@ impl InteractiveWaves {
     /// Adds the explosion of a server event (other events are ignored; an id seen before is
     /// ignored, so a resent event is not injected twice). Invalid values are an error that
     /// names them. The window calls this for each `Event::Explosion` the server sends.
-    #[allow(dead_code)] // until the window's event loop hands server events to the renderer
     pub fn add_event(&mut self, event: &Event) -> anyhow::Result<()> {
         if let Event::Explosion { id, time_us, position, radius_m, energy_j } = *event {
             let e = Explosion {
@@ -179,6 +186,7 @@ impl InteractiveWaves {
             hulls.clear();
             hulls.extend(tracks(time).iter().map(|s| s.hull(ramp, Self::DT)).filter(HullSource::is_valid));
             self.ewave.step(Self::DT)?;
+            self.steps += 1;
         }
         self.next = Some(target.max(next));
         Ok(())

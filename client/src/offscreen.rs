@@ -108,6 +108,7 @@ pub fn run(args: OffscreenArgs) -> anyhow::Result<()> {
             "adapter": adapter, "width": size.0, "height": size.1, "frames": n, "frame_ms": frame_ms,
             "gpu_pass_ms": passes, "timestamp_queries": frame.pass_ms.is_some(),
             "spray_particles": frame.spray_particles, "full": full, "bands": plan.bands, "foam": plan.foam,
+            "spray": plan.spray, "ewave": plan.ewave,
             "roughness_bands": plan.roughness_bands().iter().map(|b| b.0).collect::<Vec<_>>(),
             // Everything the command ran: the 3 s foam pre-roll, the frame, the bench frames.
             "counters": frame.counters,
@@ -194,8 +195,11 @@ pub fn render_offscreen(
             .collect()
     };
     let centre = |time: f64| at(time).first().map_or([view.camera[0], view.camera[1]], |s| s.position);
-    r.interactive.advance(t.add_secs(-WAKE_SPIN_UP_S), centre, at)?;
-    r.interactive.advance(t, centre, at)?;
+    // Wakes only where the plan runs eWave (a scene with ships or explosions).
+    if plan.ewave {
+        r.interactive.advance(t.add_secs(-WAKE_SPIN_UP_S), centre, at)?;
+        r.interactive.advance(t, centre, at)?;
+    }
     let texture = r.device().create_texture(&wgpu::TextureDescriptor {
         label: Some("offscreen"),
         size: wgpu::Extent3d { width: w, height: h, depth_or_array_layers: 1 },
@@ -254,6 +258,7 @@ pub fn render_offscreen(
     }
     let mut counters = r.counters();
     counters.spray_passes = r.spray_steps();
+    counters.ewave_steps = r.interactive.steps();
     Ok(OffscreenFrame { rgba, adapter: r.adapter().to_string(), frame_ms, pass_ms, spray_particles, counters })
 }
 

@@ -23,6 +23,7 @@ use swell_shared::net::protocol::{ClientMessage, Fire};
 
 use crate::gpu::Gpu;
 use crate::headless::{Live, DEFAULT_HULL};
+use crate::interactive::ShipTrack;
 use crate::panel::{Diagnostics, Panel, PanelGpu};
 use crate::render::{SeaRenderer, View};
 use crate::ships::ShipDraw;
@@ -138,7 +139,7 @@ impl App {
                 ships.push(ShipDraw {
                     position: st.position,
                     angles: [st.heading, st.pitch, st.roll],
-                    size,
+                    size: [size[0], size[1], size[2]],
                     color: if own { [0.5, 0.08, 0.05] } else { [0.3, 0.2, 0.12] },
                 });
             }
@@ -147,6 +148,47 @@ impl App {
         self.diag.rtt_ms = s.rtt_ms;
         self.diag.ships = ships.len();
         (t, ships)
+    }
+
+    /// Steps the interactive waves to `t`: the server's explosions, and every ship's track
+    /// as it is drawn (interpolated the same delay behind), the grid on the player's ship.
+    fn interactive(&mut self, t: WorldTime) -> anyhow::Result<()> {
+        let (Some(session), Some(running)) = (&self.live, self.live_gpu.as_mut()) else { return Ok(()) };
+        let mut s = session.lock().expect("live lock");
+        // The planner's rule, live: eWave runs once there is a source (a ship or a shot).
+        if s.ids.is_empty() && s.explosions.is_empty() && !running.renderer.interactive.enabled() {
+            return Ok(());
+        }
+        for ev in std::mem::take(&mut s.explosions) {
+            if let Err(e) = running.renderer.interactive.add_event(&ev) {
+                eprintln!("swell-client: explosion ignored: {e:#}");
+            }
+        }
+        let s = &*s;
+        let at = |time: f64| -> Vec<ShipTrack> {
+            let render = (time * 1e6).round() as i64 - INTERP_DELAY_US;
+            s.ids
+                .iter()
+                .filter_map(|&id| {
+                    let st = s.buffer.sample(id, render)?;
+                    let hull = s.hulls.get(&id).copied().unwrap_or(DEFAULT_HULL);
+                    Some(ShipTrack {
+                        position: [st.position[0], st.position[1]],
+                        velocity: [f64::from(st.velocity[0]), f64::from(st.velocity[1])],
+                        heading: f64::from(st.heading),
+                        size: [f64::from(hull[0]), f64::from(hull[1])],
+                        head_m: 0.5 * f64::from(hull[3]),
+                    })
+                })
+                .collect()
+        };
+        let own = s.ship;
+        let camera = [self.view.camera[0], self.view.camera[1]];
+        let centre = |time: f64| {
+            let render = (time * 1e6).round() as i64 - INTERP_DELAY_US;
+            s.buffer.sample(own, render).map_or(camera, |st| [st.position[0], st.position[1]])
+        };
+        running.renderer.interactive.advance(t, centre, at)
     }
 
     fn frame(&mut self) -> anyhow::Result<()> {
@@ -164,6 +206,7 @@ impl App {
         }
         let edits = self.live.as_ref().is_some_and(|l| l.lock().expect("live lock").world_edits);
         let (t, ships) = self.world_state();
+        self.interactive(t)?;
         let now = Instant::now();
         if let Some(last) = self.last_frame.replace(now) {
             let ms = now.duration_since(last).as_secs_f64() * 1e3;

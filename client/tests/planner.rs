@@ -64,6 +64,8 @@ fn render(scene: &str, full: bool, time: &str) -> (Vec<u8>, Value) {
 
 /// Frames the command encodes: 30 foam warm-up steps, the frame, one bench frame.
 const ENCODES: u64 = 32;
+/// Of those, the ones that step foam and spray: all but the first (it has no time before).
+const STEPS: u64 = ENCODES - 1;
 
 #[test]
 fn planned_frames_match_full_frames_and_skip_what_the_plan_leaves_out() {
@@ -85,16 +87,24 @@ fn planned_frames_match_full_frames_and_skip_what_the_plan_leaves_out() {
             assert_eq!(v["full"], is_full);
             assert_eq!(c["band_updates"].as_u64().unwrap(), ENCODES * bands, "{scene}: {v}");
             assert_eq!(c["cascade_transforms"].as_u64().unwrap(), 4 * ENCODES * bands, "{scene}: {v}");
-            // Every encode but the first frame's own steps foam (the frame follows the warm-up).
-            let foam = if v["foam"] == true { ENCODES * bands } else { 0 };
+            // Every encode but the command's first steps foam and spray (it has no time before).
+            let foam = if v["foam"] == true { STEPS * bands } else { 0 };
             assert_eq!(c["foam_passes"].as_u64().unwrap(), foam, "{scene}: {v}");
-            assert_eq!((c["spray_passes"].as_u64(), c["ewave_steps"].as_u64()), (Some(0), Some(0)), "{scene}: {v}");
+            let spray = if v["spray"] == true { STEPS } else { 0 };
+            assert_eq!(c["spray_passes"].as_u64().unwrap(), spray, "{scene}: {v}");
+            // eWave steps exactly when the plan runs it (the offscreen wake spin-up).
+            let ewave = c["ewave_steps"].as_u64().unwrap();
+            assert_eq!(ewave > 0, v["ewave"] == true, "{scene}: {v}");
         }
         assert_eq!(f["bands"].as_array().unwrap().len(), 4);
         if scene == "calm_lake" {
             // Two bands, no foam: half the transforms and no foam pass at all.
             assert!(p["bands"].as_array().unwrap().len() <= 2 && p["foam"] == false, "{p}");
             assert_eq!(p["counters"]["foam_passes"], 0);
+            // No whitecaps, no sources: spray and eWave never run.
+            assert_eq!((p["spray"].clone(), p["ewave"].clone()), (false.into(), false.into()), "{p}");
+            assert_eq!(p["counters"]["spray_passes"], 0);
+            assert_eq!(p["counters"]["ewave_steps"], 0);
         }
     }
 }

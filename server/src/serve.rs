@@ -378,6 +378,7 @@ async fn connection(
                 length_m: c.length_m as f32,
                 beam_m: c.beam_m as f32,
                 depth_m: c.hull_depth() as f32,
+                draft_m: c.equilibrium_draft() as f32,
             })
             .collect::<Vec<_>>();
         let ships = st.sim.ships().iter().map(|e| ShipClassOf { id: e.id, class: e.ship.class.name.clone() }).collect();

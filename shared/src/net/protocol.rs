@@ -82,6 +82,8 @@ pub struct ShipClassInfo {
     pub beam_m: f32,
     /// Keel to deck, m.
     pub depth_m: f32,
+    /// Equilibrium draft, m (how deep the hull presses the water: its wake's source).
+    pub draft_m: f32,
 }
 
 /// Which class a ship is.

@@ -186,7 +186,9 @@ impl Validate for Welcome {
         }
         for (i, c) in self.ship_classes.iter().enumerate() {
             string(&format!("ship_classes[{i}].name"), &c.name, MAX_STRING_BYTES)?;
-            for (name, v) in [("length_m", c.length_m), ("beam_m", c.beam_m), ("depth_m", c.depth_m)] {
+            for (name, v) in
+                [("length_m", c.length_m), ("beam_m", c.beam_m), ("depth_m", c.depth_m), ("draft_m", c.draft_m)]
+            {
                 float(|| format!("ship_classes[{i}].{name}"), v.into(), 0.0, MAX_SHIP_SIZE_M)?;
             }
         }
