@@ -39,7 +39,12 @@ fn mean_error(a: &[u8], b: &[u8]) -> f64 {
 
 /// Renders `scene` at the golden size with one bench frame; returns the pixels and the JSON.
 fn render(scene: &str, full: bool, time: &str) -> (Vec<u8>, Value) {
-    let out_png = std::env::temp_dir().join(format!("swell-plan-{scene}-{full}-{time}-{}.png", std::process::id()));
+    // A name of its own per call: the tests of this file run in parallel and render the same
+    // frames.
+    static CALLS: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
+    let call = CALLS.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+    let out_png =
+        std::env::temp_dir().join(format!("swell-plan-{scene}-{full}-{time}-{}-{call}.png", std::process::id()));
     let mut cmd = Command::new(env!("CARGO_BIN_EXE_swell-client"));
     cmd.args(["--offscreen", "--scene"])
         .arg(root().join(format!("scenes/{scene}.toml")))

@@ -140,9 +140,9 @@ fn welcome_bands_checked() {
 fn version_mismatch_detected() {
     let mut hello = ClientHello { protocol_version: PROTOCOL_VERSION, client_name: "a".into(), resume_token: None };
     check_version(&hello).unwrap();
-    hello.protocol_version = 2;
+    hello.protocol_version = PROTOCOL_VERSION + 1;
     let err = check_version(&hello).unwrap_err();
-    assert_eq!(err, ValidationError::VersionMismatch { ours: 1, theirs: 2 });
+    assert_eq!(err, ValidationError::VersionMismatch { ours: PROTOCOL_VERSION, theirs: PROTOCOL_VERSION + 1 });
 }
 
 #[test]
