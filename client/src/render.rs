@@ -6,7 +6,7 @@ use bytemuck::{Pod, Zeroable};
 use glam::{Mat4, Vec3};
 use swell_shared::{WorldParams, WorldTime};
 
-use swell_shared::planner::{Role, RolePlan};
+use swell_shared::planner::RolePlan;
 
 use crate::gpu::{Gpu, GpuCounters, GpuSea};
 use crate::interactive::InteractiveWaves;
@@ -172,11 +172,6 @@ fn set_band_uniforms(uniform: &mut FrameUniform, sea: &GpuSea) {
 }
 
 impl SeaRenderer {
-    /// A renderer of `world`'s sea into targets of `format` and `size`: every band, foam on.
-    pub fn new(gpu: Gpu, world: &WorldParams, format: wgpu::TextureFormat, size: (u32, u32)) -> anyhow::Result<Self> {
-        Self::with_plan(gpu, world, &RolePlan::full(world, Role::Client)?, format, size)
-    }
-
     /// A renderer that runs a client plan (`swell_shared::planner`): its bands at their
     /// sizes, foam only if planned; bands planned as roughness enter the lighting by their
     /// slope moments alone, as the shader treats any band below the pixel footprint.
@@ -332,12 +327,16 @@ impl SeaRenderer {
         })
     }
 
-    /// Replaces the world (an edit the server applied): new cascades on the same device; foam
-    /// starts again from calm water.
-    pub fn set_world(&mut self, world: &WorldParams) -> anyhow::Result<()> {
-        self.sea = GpuSea::new(self.sea.gpu.clone(), world)?;
+    /// Replaces the world (an edit the server applied) and runs `plan` for it: new cascades
+    /// on the same device; foam starts again from calm water.
+    pub fn set_world(&mut self, world: &WorldParams, plan: &RolePlan) -> anyhow::Result<()> {
+        self.sea = GpuSea::with_bands(self.sea.gpu.clone(), world, &plan.bands, plan.foam)?;
         self.band_bind = band_bind_group(&self.sea.gpu.device, &self.band_layout, &self.sea, &self.interactive);
         set_band_uniforms(&mut self.uniform, &self.sea);
+        for (slot, (_, m)) in (self.sea.bands.len()..4).zip(plan.roughness_bands()) {
+            self.uniform.bands[slot].slope_var = [m[0] as f32, m[1] as f32, m[2] as f32, 0.0];
+        }
+        self.sprays_enabled = plan.spray;
         self.wind = wind_of(world);
         self.queue().write_buffer(&self.frame, 0, bytemuck::bytes_of(&self.uniform));
         self.last_time = None;

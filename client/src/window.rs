@@ -20,6 +20,8 @@ use winit::window::{Window, WindowId};
 use std::sync::Mutex;
 
 use swell_shared::net::protocol::{ClientMessage, Fire};
+use swell_shared::planner::{self, ClientView, RolePlan};
+use swell_shared::scene::Scene;
 
 use crate::gpu::Gpu;
 use crate::headless::{Live, DEFAULT_HULL};
@@ -99,7 +101,8 @@ impl App {
             view_formats: vec![],
             color_space: wgpu::SurfaceColorSpace::default(),
         };
-        let mut renderer = SeaRenderer::new(gpu, &self.world, format, (config.width, config.height))?;
+        let plan = client_plan(&self.world, &self.view, config.height)?;
+        let mut renderer = SeaRenderer::with_plan(gpu, &self.world, &plan, format, (config.width, config.height))?;
         surface.configure(renderer.device(), &config);
         renderer.update(&self.view);
         eprintln!("swell-client: window {}x{} on {}", config.width, config.height, renderer.adapter());
@@ -199,7 +202,8 @@ impl App {
         });
         if let Some((Some(world), version, _)) = world {
             if let Some(running) = self.live_gpu.as_mut() {
-                running.renderer.set_world(&world)?;
+                let plan = client_plan(&world, &self.view, running.config.height)?;
+                running.renderer.set_world(&world, &plan)?;
             }
             self.world = world;
             self.world_version = version;
@@ -263,6 +267,22 @@ impl App {
         self.shots += 1;
         live.lock().expect("live lock").requests.push(ClientMessage::Fire(Fire { seq: self.shots, target }));
     }
+}
+
+/// The planner's client plan for a session's world seen from `view` in a window `height_px`
+/// tall: its bands and sizes, foam and spray. The session knows the world, not the scene's
+/// ships: eWave follows the planner's rule at run time instead (a ship or a shot is a source).
+fn client_plan(world: &WorldParams, view: &View, height_px: u32) -> anyhow::Result<RolePlan> {
+    let scene = Scene {
+        name: "session".into(),
+        description: String::new(),
+        world: world.clone(),
+        ship_classes: Vec::new(),
+        ships: Vec::new(),
+        interactive: Default::default(),
+    };
+    let v = ClientView { eye_height_m: view.camera[2], pitch_rad: view.pitch, fov_y_rad: view.fov_y, height_px };
+    Ok(planner::plan_scene(&scene, &v)?.client)
 }
 
 /// A second adapter request, only to read the surface's capabilities.

@@ -1,5 +1,6 @@
-//! Study 8, GPU against CPU: the real `swell-client gpu-check --json` (and
-//! `swell-client ewave-bench --json` where the client has it), run as subprocesses so that
+//! Study 8, GPU against CPU: the real `swell-client gpu-check --json`, `swell-client
+//! ewave-bench --json` where the client has it, and GPU time per pass from an offscreen
+//! frame's `--bench-frames --json` (timestamp queries), run as subprocesses so that
 //! this crate never links wgpu. With no adapter the study says so, with the client's own
 //! error, and measures nothing.
 
@@ -130,11 +131,35 @@ pub fn run(scene: &Path, client: Option<&Path>, size: Size) -> anyhow::Result<St
             .notes
             .push("swell-client has no ewave-bench subcommand in this build: eWave on the GPU not measured.".into());
     }
-    study.notes.push(
-        "Per-pass GPU times are not measured: gpu-check reports agreement only, so its row in the cost table is the \
-         whole command's wall time, not a pass."
-            .into(),
-    );
+    // Time per pass: one offscreen frame of the scene, then bench frames timed by the
+    // client's timestamp queries (where the adapter has them).
+    let frames = size.pick("2", "5", "10");
+    let png = std::env::temp_dir().join(format!("swell-report-gpu-{}.png", std::process::id()));
+    let png_arg = png.to_string_lossy().into_owned();
+    let args = ["--offscreen", "--scene", &scene_arg, "--width", "480", "--height", "270", "--time", "30"];
+    match client_json(client, &[&args[..], &["--out", &png_arg, "--bench-frames", frames, "--json"]].concat()) {
+        Ok((v, _)) => {
+            let mut passes = Table::new(
+                &format!(
+                    "GPU time per pass, 480 x 270, mean of {frames} frames ({})",
+                    v["adapter"].as_str().unwrap_or("?")
+                ),
+                &["pass", "ms"],
+            );
+            match v["gpu_pass_ms"].as_object() {
+                Some(obj) => {
+                    for (pass, ms) in obj {
+                        passes.push(vec![json!(pass), ms.clone()]);
+                    }
+                }
+                None => study.notes.push("The adapter has no timestamp queries: no per-pass GPU times.".into()),
+            }
+            passes.push(vec![json!("whole frame (wall)"), v["frame_ms"].clone()]);
+            study.tables.push(passes);
+        }
+        Err(e) => study.notes.push(format!("swell-client --offscreen --bench-frames failed: {e}")),
+    }
+    let _ = std::fs::remove_file(&png);
     study.tables.insert(0, table);
     study.tables.push(timing);
     Ok(study)

@@ -169,6 +169,14 @@ fn tiny_report_end_to_end() {
     assert!(gpu.notes.iter().any(|n| n.starts_with("Adapter:")), "no adapter: {:?}", gpu.notes);
     let agreement = column(&gpu.tables[0], "max |GPU - CPU| m");
     assert!(!agreement.is_empty() && agreement.iter().all(|e| e.is_some_and(|e| e < 1e-3)), "{:?}", gpu.tables[0]);
+    // And time per pass, from the client's timestamp queries (lavapipe has them).
+    let passes = gpu.tables.iter().find(|t| t.caption.starts_with("GPU time per pass")).expect("a per-pass table");
+    if gpu.notes.iter().any(|n| n.contains("llvmpipe")) {
+        for pass in ["sea compute", "sea draw"] {
+            let row = rows_where(passes, "pass", &serde_json::json!(pass));
+            assert!(row.len() == 1 && row[0][1].as_f64().is_some_and(|ms| ms > 0.0), "{pass}: {passes:?}");
+        }
+    }
 }
 
 #[test]
