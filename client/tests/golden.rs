@@ -2,24 +2,12 @@
 //! angles against committed PNGs, by mean absolute error. On failure the actual and the
 //! difference images are written beside the golden ones (`*.actual.png`, `*.diff.png`).
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::Command;
 
-fn root() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..")
-}
+mod common;
 
-fn read_png(path: &Path) -> (Vec<u8>, u32, u32) {
-    let decoder = png::Decoder::new(std::io::BufReader::new(
-        std::fs::File::open(path).unwrap_or_else(|e| panic!("{}: {e}", path.display())),
-    ));
-    let mut reader = decoder.read_info().unwrap();
-    let mut buf = vec![0; reader.output_buffer_size()];
-    let info = reader.next_frame(&mut buf).unwrap();
-    assert_eq!(info.color_type, png::ColorType::Rgba, "{}", path.display());
-    buf.truncate(info.buffer_size());
-    (buf, info.width, info.height)
-}
+use common::{mean_error, read_png, root};
 
 fn write_png(path: &Path, rgba: &[u8], w: u32, h: u32) {
     let mut enc = png::Encoder::new(std::io::BufWriter::new(std::fs::File::create(path).unwrap()), w, h);
@@ -101,9 +89,7 @@ fn a_changed_picture_fails() {
         .unwrap();
     assert!(out.status.success());
     let ((a, ..), (b, ..)) = (read_png(&golden), read_png(&other));
-    let mean =
-        a.iter().zip(&b).enumerate().filter(|(i, _)| i % 4 != 3).map(|(_, (x, y))| x.abs_diff(*y) as f64).sum::<f64>()
-            / (a.len() as f64 * 0.75);
+    let mean = mean_error(&a, &b);
     assert!(
         mean > 2.0 * MAX_MEAN_ERROR,
         "a different frame is within {mean:.3} of the golden one: the metric cannot fail"

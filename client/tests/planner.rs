@@ -3,39 +3,14 @@
 //! stated mean error of the frame that computes everything, and the GPU counters prove that
 //! what the plan leaves out ran zero times.
 
-use std::path::{Path, PathBuf};
 use std::process::Command;
 
 use serde_json::Value;
 use swell_shared::planner::IMAGE_MEAN_ERROR;
 
-fn root() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..")
-}
+mod common;
 
-/// RGBA8 pixels of a PNG (as `golden.rs` reads them).
-fn read_png(path: &Path) -> (Vec<u8>, u32, u32) {
-    let decoder = png::Decoder::new(std::io::BufReader::new(
-        std::fs::File::open(path).unwrap_or_else(|e| panic!("{}: {e}", path.display())),
-    ));
-    let mut reader = decoder.read_info().unwrap();
-    let mut buf = vec![0; reader.output_buffer_size()];
-    let info = reader.next_frame(&mut buf).unwrap();
-    assert_eq!(info.color_type, png::ColorType::Rgba, "{}", path.display());
-    buf.truncate(info.buffer_size());
-    (buf, info.width, info.height)
-}
-
-/// The golden tests' metric: mean absolute error per colour channel, 0-255.
-fn mean_error(a: &[u8], b: &[u8]) -> f64 {
-    let (sum, n) = a
-        .iter()
-        .zip(b)
-        .enumerate()
-        .filter(|(i, _)| i % 4 != 3)
-        .fold((0u64, 0u64), |(s, n), (_, (x, y))| (s + u64::from(x.abs_diff(*y)), n + 1));
-    sum as f64 / n as f64
-}
+use common::{mean_error, read_png, root};
 
 /// Renders `scene` at the golden size with one bench frame; returns the pixels and the JSON.
 fn render(scene: &str, full: bool, time: &str) -> (Vec<u8>, Value) {
