@@ -5,6 +5,11 @@
 #   fuzz/run.sh --runs [N]       each target for N inputs (default 1,000,000); prints the count
 #   fuzz/run.sh ... TARGET...    only the targets named
 #
+# `--ci` builds the dev profile, which fuzz/Cargo.toml sets to opt-level 1: unoptimised, a
+# world target ran one input a second. `--runs` builds the release profile with 16 codegen
+# units (cargo-fuzz's default of 1 took over 20 minutes from clean here). Both keep debug
+# assertions, overflow checks and AddressSanitizer.
+#
 # Every run: no panic, no allocation of 2 MiB or more (-malloc_limit_mb=2), at most 2 GiB
 # resident (-rss_limit_mb), at most TIMEOUT_S seconds per input (-timeout, default 10), one
 # process. Inputs start from the committed seeds (fuzz/seeds/<target>, written by
@@ -19,7 +24,7 @@ mode="${1:-}"
 case "$mode" in
   --ci) budget="${2:-20}" ;;
   --runs) budget="${2:-1000000}" ;;
-  *) sed -n '2,14p' "$0" >&2; exit 2 ;;
+  *) sed -n '2,18p' "$0" >&2; exit 2 ;;
 esac
 shift
 [[ "${1:-}" =~ ^[0-9]+$ ]] && shift
@@ -35,7 +40,8 @@ export RUST_BACKTRACE=0
 command -v cargo-fuzz >/dev/null || cargo install cargo-fuzz --locked
 # One build of every target (they share the whole dependency graph); `cargo fuzz run` then
 # finds them built.
-cargo fuzz build
+if [[ "$mode" == --ci ]]; then build=(--dev); else build=(-O --codegen-units 16); fi
+cargo fuzz build "${build[@]}"
 
 limits=(-rss_limit_mb=2048 -malloc_limit_mb=2 -timeout="${TIMEOUT_S:-10}" -print_final_stats=1)
 if [[ "$mode" == --ci ]]; then limits+=(-max_total_time="$budget"); else limits+=(-runs="$budget"); fi
@@ -47,7 +53,7 @@ for t in "${TARGETS[@]}"; do
   mkdir -p "corpus/$t" "artifacts/$t"
   log="logs/$t.log"
   start=$(date +%s)
-  if cargo fuzz run "$t" "corpus/$t" "seeds/$t" -- "${limits[@]}" -artifact_prefix="artifacts/$t/" >"$log" 2>&1; then
+  if cargo fuzz run "${build[@]}" "$t" "corpus/$t" "seeds/$t" -- "${limits[@]}" -artifact_prefix="artifacts/$t/" >"$log" 2>&1; then
     result=ok
   else
     result="FAILED (see fuzz/$log and fuzz/artifacts/$t/)"

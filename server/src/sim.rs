@@ -125,6 +125,12 @@ impl Simulation {
         Self::empty(scene, start, plan)
     }
 
+    /// [`Simulation::without_ships`] on a plan already made for `scene` (the fuzz targets
+    /// start thousands of cells of one scene, and plan it once).
+    pub fn without_ships_planned(scene: &Scene, start: WorldTime, plan: RolePlan) -> anyhow::Result<Self> {
+        Self::empty(scene, start, plan)
+    }
+
     /// The world of `scene` running `plan`, with no ship yet.
     fn empty(scene: &Scene, start: WorldTime, plan: RolePlan) -> anyhow::Result<Self> {
         let sea = SeaState::with_bands(scene.world.clone(), &plan.bands)?;

@@ -285,6 +285,28 @@ impl Store {
         tx.commit().map_err(|e| self.err(e))
     }
 
+    /// Removes the row `key` of `table` (`ships`, `incoming` or `outgoing`), whatever it
+    /// holds (the fuzz target's undo of [`Store::damage_ship_row`] and
+    /// [`Store::damage_transfer_row`]); any other table name removes nothing.
+    #[doc(hidden)]
+    pub fn remove_row(&self, table: &str, key: u64) -> Result<(), StoreError> {
+        let tx = self.db.begin_write().map_err(|e| self.err(e))?;
+        match table {
+            "ships" => {
+                let Ok(id) = u32::try_from(key) else { return Ok(()) };
+                tx.open_table(SHIPS).map_err(|e| self.err(e))?.remove(id).map_err(|e| self.err(e))?;
+            }
+            "incoming" => {
+                tx.open_table(INCOMING).map_err(|e| self.err(e))?.remove(key).map_err(|e| self.err(e))?;
+            }
+            "outgoing" => {
+                tx.open_table(OUTGOING).map_err(|e| self.err(e))?.remove(key).map_err(|e| self.err(e))?;
+            }
+            _ => return Ok(()),
+        }
+        tx.commit().map_err(|e| self.err(e))
+    }
+
     /// Writes raw bytes into a row of the `incoming` or the `outgoing` table (tests of
     /// damaged files and the fuzz targets only); any other table name writes nothing.
     #[doc(hidden)]

@@ -90,6 +90,10 @@ impl ShipRecord {
         if self.sail.iter().take(2).chain(&p.position).chain(&self.spring_position).any(|x| x.abs() > 1e9) {
             return Err(format!("ship {}: position beyond 1e9 m", self.id));
         }
+        // A ship lives near the sea's surface; a heave of 1e9 m is a damaged value.
+        if let Some(z) = [self.spring_position[2], p.position[2]].into_iter().find(|z| z.abs() > 1e4) {
+            return Err(format!("ship {}: height {z} m beyond 1e4 m of the sea", self.id));
+        }
         // The spring's state drives the next pose: a wild one (a neighbour's bug, a damaged
         // row) sends the ship 1e245 m deep in one step (fuzz finding, issue #14).
         let rates = self.spring_velocity.iter().chain(&self.spring_angular_velocity).chain(&self.sail[3..]);

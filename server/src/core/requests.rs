@@ -32,9 +32,20 @@ pub(super) struct Requests {
     last_shot: BTreeMap<u32, WorldTime>,
 }
 
+impl Requests {
+    /// Forgets the shots that no longer hold a ship back: the map holds only the ships that
+    /// fired within the last [`FIRE_INTERVAL_S`], not every ship that ever fired (a server that
+    /// runs for weeks sees millions of ships come and go).
+    fn forget_old_shots(&mut self, t: WorldTime) {
+        let interval_us = (FIRE_INTERVAL_S * 1e6) as i64;
+        self.last_shot.retain(|_, l| t.as_micros().saturating_sub(l.as_micros()) < interval_us);
+    }
+}
+
 impl Server {
     /// Phase 3.
     pub(super) fn resolve_requests(&mut self, t: WorldTime) {
+        self.requests.forget_old_shots(t);
         for (_client, ship, message) in self.clients.take_requests() {
             match message {
                 ClientMessage::Fire(f) => self.fire(t, ship, f),
@@ -103,5 +114,25 @@ impl Server {
         });
         let out = self.clients.broadcast(&ev, None);
         self.outputs.extend(out);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_shot_table_forgets_ships_once_their_interval_is_over() {
+        let mut r = Requests::default();
+        let at = |s: f64| WorldTime::from_micros((s * 1e6) as i64);
+        for ship in 0..1000 {
+            r.last_shot.insert(ship, at(10.0 + f64::from(ship) * 1e-3));
+        }
+        r.forget_old_shots(at(10.5));
+        assert_eq!(r.last_shot.len(), 1000, "every ship fired within the last second");
+        r.forget_old_shots(at(11.5));
+        assert_eq!(r.last_shot.len(), 499, "ships 501 to 999 fired after 10.5 s");
+        r.forget_old_shots(at(12.0));
+        assert!(r.last_shot.is_empty(), "a second after the last shot nothing is held");
     }
 }

@@ -3,11 +3,13 @@
 //! acceptable to its receiver and every simulated ship stays a valid record.
 
 use std::net::SocketAddr;
+use std::sync::OnceLock;
 
 use swell_shared::grid::{CellId, Grid, SHIP_ID_BITS};
 use swell_shared::net::codec;
 use swell_shared::net::protocol::{ClientHello, ClientMessage, ServerMessage, PROTOCOL_VERSION};
 use swell_shared::net::validate::{decode_checked, Validate};
+use swell_shared::planner::{self, RolePlan};
 use swell_shared::scene::{self, Scene};
 use swell_shared::WorldTime;
 
@@ -95,14 +97,27 @@ pub fn first_id(index: usize) -> u32 {
     (index as u32) << SHIP_ID_BITS
 }
 
-/// The small scene, parsed.
+/// The small scene, parsed once per process (parsing it for every input was a quarter of a
+/// cell target's time).
 pub fn scene() -> Scene {
-    scene::parse(SCENE, "fuzz scene").expect("the fuzz scene is valid")
+    static SCENE_PARSED: OnceLock<Scene> = OnceLock::new();
+    SCENE_PARSED.get_or_init(|| scene::parse(SCENE, "fuzz scene").expect("the fuzz scene is valid")).clone()
 }
 
-/// The small grid, parsed.
+/// The server's plan of [`scene`], made once per process (planning is most of the cost of
+/// starting a core on so small a sea).
+pub fn plan() -> RolePlan {
+    static PLAN: OnceLock<RolePlan> = OnceLock::new();
+    PLAN.get_or_init(|| {
+        planner::plan_scene(&scene(), &planner::ClientView::default()).expect("the fuzz scene plans").server
+    })
+    .clone()
+}
+
+/// The small grid, parsed once per process.
 pub fn grid() -> Grid {
-    Grid::parse(GRID, "fuzz grid").expect("the fuzz grid is valid")
+    static GRID_PARSED: OnceLock<Grid> = OnceLock::new();
+    GRID_PARSED.get_or_init(|| Grid::parse(GRID, "fuzz grid").expect("the fuzz grid is valid")).clone()
 }
 
 /// A ship of the scene's class at `(x, y)`, sailing, at world time `time_us`.
@@ -156,7 +171,7 @@ impl Driven {
     pub fn standalone() -> Driven {
         let scene = scene();
         let now = WorldTime::from_micros(T0_US);
-        let sim = Simulation::new(&scene, now).expect("the fuzz scene simulates");
+        let sim = Simulation::with_plan(&scene, now, plan()).expect("the fuzz scene simulates");
         let world_toml = scene::world_to_toml(&scene.world).expect("encodes");
         let core = Server::new(config(None), sim, world_toml, now);
         Driven::joined(core, now)
@@ -167,7 +182,7 @@ impl Driven {
     pub fn cell(stored: StoredState) -> Option<Driven> {
         let scene = scene();
         let now = WorldTime::from_micros(T0_US);
-        let sim = Simulation::without_ships(&scene, now).expect("the fuzz scene simulates");
+        let sim = Simulation::without_ships_planned(&scene, now, plan()).expect("the fuzz scene simulates");
         let world_toml = scene::world_to_toml(&scene.world).expect("encodes");
         let cc = CellConfig { grid: grid(), cell: HERE, save_interval_us: 200_000 };
         let mut core = Server::restore(config(Some(cc)), sim, &scene, world_toml, stored, now).ok()?;

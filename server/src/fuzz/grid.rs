@@ -7,7 +7,9 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use swell_shared::net::codec;
 
 use super::cell::{stored_state, Driven, NEIGHBOURS};
-use crate::core::{Batch, BatchId, Incoming, Input, LinkMessage, OutgoingLog, ShipRecord, StoreOp, StoredShip};
+use crate::core::{
+    Batch, BatchId, Incoming, Input, LinkMessage, OutgoingLog, ShipRecord, StoreOp, StoredShip, StoredState,
+};
 use crate::frame::decode_frame;
 use crate::store::Store;
 
@@ -55,33 +57,64 @@ pub fn store_row(data: &[u8]) {
     let row = &rest[4..];
     decoders(row);
 
-    let good = stored_state();
-    let file = StoreFile::new();
-    let store = Store::open(&file.0).expect("a fresh store opens");
-    let ops = good.ships.values().map(|s| StoreOp::PutShip(Box::new(s.clone()))).chain([StoreOp::PutMeta(good.meta)]);
-    store.apply(&Batch { id: BatchId(1), ops: ops.collect() }).expect("the good rows commit");
-    let table = TABLES[usize::from(table) % TABLES.len()];
-    match table {
-        "ships" => store.damage_ship_row(key, row),
-        t => store.damage_transfer_row(t, key.into(), row),
-    }
-    .expect("a row is written");
-    let (loaded, bad) = store.load().expect("a store with a bad row still loads");
-    for (id, ship) in &good.ships {
-        if table != "ships" || *id != key {
-            assert_eq!(loaded.ships.get(id), Some(ship), "a good row was lost to a bad one");
+    STORE.with_borrow_mut(|kept| {
+        let (_file, store, good, started) = kept.get_or_insert_with(|| {
+            let good = stored_state();
+            let file = StoreFile::new();
+            let store = Store::open(&file.0).expect("a fresh store opens");
+            let ops =
+                good.ships.values().map(|s| StoreOp::PutShip(Box::new(s.clone()))).chain([StoreOp::PutMeta(good.meta)]);
+            store.apply(&Batch { id: BatchId(1), ops: ops.collect() }).expect("the good rows commit");
+            (file, store, good, Vec::new())
+        });
+        let table = TABLES[usize::from(table) % TABLES.len()];
+        match table {
+            "ships" => store.damage_ship_row(key, row),
+            t => store.damage_transfer_row(t, key.into(), row),
         }
-    }
-    assert!(bad.iter().all(|b| b.table == table), "a row of another table was reported: {bad:?}");
-    for s in loaded.ships.values() {
-        s.record.validate().unwrap_or_else(|e| panic!("load passed a ship that does not validate: {e}"));
-    }
-    if let Some(mut d) = Driven::cell(loaded) {
-        d.ticks(3);
-    }
+        .expect("a row is written");
+        let (loaded, bad) = store.load().expect("a store with a bad row still loads");
+        for (id, ship) in &good.ships {
+            if table != "ships" || *id != key {
+                assert_eq!(loaded.ships.get(id), Some(ship), "a good row was lost to a bad one");
+            }
+        }
+        assert!(bad.iter().all(|b| b.table == table), "a row of another table was reported: {bad:?}");
+        for s in loaded.ships.values() {
+            s.record.validate().unwrap_or_else(|e| panic!("load passed a ship that does not validate: {e}"));
+        }
+        // A cell starts from what was loaded. Most rows are refused, and leave the store as
+        // it was or less one good ship: those few states start a cell once per process, and
+        // the time goes to rows that load.
+        let refused = !bad.is_empty() && loaded.incoming.is_empty() && loaded.outgoing.is_empty();
+        if !(refused && started.contains(&loaded)) {
+            if refused {
+                started.push(loaded.clone());
+            }
+            if let Some(mut d) = Driven::cell(loaded) {
+                d.ticks(3);
+            }
+        }
+        // Undo the damage, so that the next input meets the good rows alone.
+        store.remove_row(table, key.into()).expect("the damaged row is removed");
+        if let Some(ship) = good.ships.get(&key).filter(|_| table == "ships") {
+            let put = StoreOp::PutShip(Box::new(ship.clone()));
+            store.apply(&Batch { id: BatchId(1), ops: vec![put] }).expect("the good row is written back");
+        }
+    });
 }
 
-/// A fresh store file for one input, removed after it. A file, not redb's in-memory backend:
+/// The store kept between inputs, its good rows, and the refused rows' load results a cell
+/// has already started from.
+type Kept = (StoreFile, Store, StoredState, Vec<StoredState>);
+
+thread_local! {
+    /// One store per fuzzing process, holding the good rows between inputs: creating a redb
+    /// file costs about 100 ms, which would make the target run ten inputs a second.
+    static STORE: std::cell::RefCell<Option<Kept>> = const { std::cell::RefCell::new(None) };
+}
+
+/// A fresh store file for one process, removed after it. A file, not redb's in-memory backend:
 /// that one keeps the database in one `Vec`, whose growth is an allocation of over 2 MiB
 /// that a file-backed store never makes. In `/dev/shm` where there is one (no disk sync).
 struct StoreFile(PathBuf);

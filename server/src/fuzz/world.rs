@@ -25,7 +25,7 @@ pub fn world_toml(data: &[u8]) {
     assert_eq!(back, world, "the world changed in its TOML round trip:\n{sent}");
 
     let start = WorldTime::from_micros(T0_US);
-    let mut sim = Simulation::new(&cell::scene(), start).expect("the fuzz scene simulates");
+    let mut sim = Simulation::with_plan(&cell::scene(), start, cell::plan()).expect("the fuzz scene simulates");
     if sim.set_world(world).is_err() {
         return;
     }

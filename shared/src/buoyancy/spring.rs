@@ -138,6 +138,14 @@ fn decayed_cos_sin(w: f64, z: f64, t: f64) -> (f64, f64) {
     }
 }
 
+/// The fastest a sprung coordinate moves after a step, m/s for heave and the horizontal
+/// rates, rad/s for the orientation's: a kilometre a second, which no ship at sea comes near
+/// (a storm's sprung heave rate is a few m/s). It matters only for a spring whose state came
+/// from elsewhere: a ship record 1,000 km from its sailing position, from a damaged row or a
+/// buggy neighbour, stepped at 10 Hz, had a rate of 1e7 m/s, which no record may carry (fuzz
+/// finding, issue #14). Clamping keeps every rate a step leaves within the records' range.
+pub const MAX_RATE: f64 = 1e3;
+
 /// The sprung pose and its rates.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PoseSpring {
@@ -191,6 +199,9 @@ impl PoseSpring {
             (next[i], self.angular_velocity[i]) = spring_step(err[i], self.angular_velocity[i], params, dt);
         }
         self.orientation = Quat::exp(next).compose(q_target).normalized();
+        for r in self.velocity.iter_mut().chain(&mut self.angular_velocity) {
+            *r = r.clamp(-MAX_RATE, MAX_RATE);
+        }
         self.pose()
     }
 }
@@ -341,5 +352,26 @@ mod tests {
             let err = pose_distance(&s.pose(), &target);
             assert!(err < 1e-9, "dt {dt}: not converged after 50 steps, off by {err:e}, allowed 1e-9");
         }
+    }
+
+    #[test]
+    fn a_step_leaves_no_rate_beyond_the_limit_whatever_the_spring_held() {
+        let target = Pose::level([0.0, 0.0, -1.0], 0.3);
+        let p = SpringParams::new(1e-3, 0.0).expect("the stiffest undamped spring a record may carry");
+        let mut s = PoseSpring::at_rest(&Pose::level([1e6, -1e6, 1e4], -2.8));
+        s.velocity = [0.0, 0.0, 1e4];
+        s.angular_velocity = [1e4, -1e4, 1e4];
+        for dt in [1e-3, 0.1, 1.0] {
+            let mut t = s;
+            t.step(&target, &p, dt);
+            let rates = t.velocity.iter().chain(&t.angular_velocity);
+            assert!(rates.clone().all(|r| r.abs() <= MAX_RATE), "dt {dt}: {:?} {:?}", t.velocity, t.angular_velocity);
+            assert!(rates.clone().any(|r| r.abs() == MAX_RATE), "the case reaches the limit");
+        }
+        // A spring at sea never meets it: the clamp changes nothing there.
+        let mut calm = PoseSpring::at_rest(&Pose::level([0.0, 0.0, -1.2], 0.3));
+        let before = calm;
+        calm.step(&target, &params(1.0), 0.1);
+        assert!(calm.velocity[2].abs() < 10.0 && calm != before);
     }
 }
