@@ -112,7 +112,9 @@ impl ShipRecord {
         let sailing = [
             ("max_speed_mps", sp.max_speed_mps, 0.0, 100.0),
             ("speed_time_constant_s", sp.speed_time_constant_s, 1e-3, 1e4),
-            ("min_turn_radius_m", sp.min_turn_radius_m, 0.0, 1e4),
+            // A turning radius of zero at rest is an infinite yaw rate: a NaN heading, and a
+            // NaN position in the next snapshot (fuzz finding, issue #14).
+            ("min_turn_radius_m", sp.min_turn_radius_m, 1.0, 1e4),
             ("turn_radius_per_speed_s", sp.turn_radius_per_speed_s, 0.0, 1e3),
             ("min_turn_rate", sp.min_turn_rate, 0.0, 10.0),
             ("polar.no_go_rad", po.no_go_rad, 0.0, pi),
