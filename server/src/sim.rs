@@ -46,6 +46,27 @@ pub struct WorkCounters {
     pub ewave_steps: u64,
 }
 
+/// The largest significant wave height (4 standard deviations of the sea's height) a server
+/// simulates, m: a tenth of the largest height the wire carries
+/// ([`swell_shared::net::validate::MAX_ABS_SEA_HEIGHT_M`]), which is then 40 standard
+/// deviations out. The stormiest seas measured are near 20 m; the scene's artistic
+/// amplitude (up to 100) could make one of 300 m whose heights no snapshot carries (fuzz
+/// finding, issue #14).
+pub const MAX_SIGNIFICANT_HEIGHT_M: f64 = swell_shared::net::validate::MAX_ABS_SEA_HEIGHT_M / 10.0;
+
+/// Refuses a sea whose heights the wire could not carry (see [`MAX_SIGNIFICANT_HEIGHT_M`]).
+fn check_heights(sea: &SeaState) -> anyhow::Result<()> {
+    let variance: f64 = sea.cascades().iter().map(|c| c.variance_expected()).sum();
+    let hs = 4.0 * variance.sqrt();
+    if !(hs <= MAX_SIGNIFICANT_HEIGHT_M) {
+        anyhow::bail!(
+            "world.spectra: the sea's significant wave height would be {hs:.1} m, over the \
+             {MAX_SIGNIFICANT_HEIGHT_M} m a server simulates (lower the amplitude or the wind)"
+        );
+    }
+    Ok(())
+}
+
 /// The authoritative world of one server.
 #[derive(Debug)]
 pub struct Simulation {
@@ -102,6 +123,7 @@ impl Simulation {
             planner::plan_scene(&scene, &planner::ClientView::default())?.server
         };
         let sea = SeaState::with_bands(scene.world.clone(), &plan.bands)?;
+        check_heights(&sea)?;
         let w = &scene.world.spectra[0];
         self.wind = Wind { speed: w.wind_speed_mps, dir: w.wind_dir_rad };
         (self.sea, self.plan, self.scene) = (sea, plan, scene);
@@ -134,6 +156,7 @@ impl Simulation {
     /// The world of `scene` running `plan`, with no ship yet.
     fn empty(scene: &Scene, start: WorldTime, plan: RolePlan) -> anyhow::Result<Self> {
         let sea = SeaState::with_bands(scene.world.clone(), &plan.bands)?;
+        check_heights(&sea)?;
         // Ships sail in the local wind: the first spectrum's (the wind sea).
         let w = &scene.world.spectra[0];
         let wind = Wind { speed: w.wind_speed_mps, dir: w.wind_dir_rad };
@@ -362,4 +385,26 @@ pub fn sea_height(sea: &SeaState, x: f64, y: f64) -> f64 {
 /// The default player class, the one the planner plans a ship-less scene's bands for.
 fn default_class() -> ShipClass {
     planner::default_player_class()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Fuzz finding (`world_toml`): a swell at amplitude 80 made a sea of 300 m significant
+    /// height, and a snapshot a sea height of -1425 m, beyond what the wire carries.
+    #[test]
+    fn a_sea_whose_heights_the_wire_cannot_carry_is_refused_and_nothing_changes() {
+        let calm = swell_shared::scene::load(concat!(env!("CARGO_MANIFEST_DIR"), "/../scenes/calm_lake.toml"))
+            .expect("the calm lake");
+        let mut sim = Simulation::new(&calm, WorldTime::from_micros(0)).expect("the calm lake");
+        let storm = swell_shared::scene::load(concat!(env!("CARGO_MANIFEST_DIR"), "/../scenes/storm.toml"))
+            .expect("the storm scene");
+        sim.set_world(storm.world.clone()).expect("the storm (Hs 13.6 m) is simulated");
+        let text = include_str!("../../fuzz/regressions/world_toml/amplitude_80_swell_heights_beyond_the_wire");
+        let wild = swell_shared::scene::world_from_toml(text, "finding").expect("it validates as a world");
+        let e = sim.set_world(wild).expect_err("refused").to_string();
+        assert!(e.contains("significant wave height") && e.contains("over the 100 m"), "{e}");
+        assert_eq!(sim.world(), &storm.world, "a refused world changes nothing");
+    }
 }
