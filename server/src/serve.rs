@@ -105,7 +105,14 @@ pub async fn serve_with(opts: ServerOptions, extras: Extras) -> anyhow::Result<(
         let bands: Vec<_> = sim.sea_bands().iter().map(|b| serde_json::json!({ "index": b.index, "n": b.n })).collect();
         let features: Vec<_> =
             sim.plan().features.iter().map(|f| serde_json::json!({ "name": f.name, "enabled": f.enabled })).collect();
-        println!("{}", serde_json::json!({ "plan": { "full": opts.full, "bands": bands, "features": features } }));
+        let (fields, transforms) = (sim.plan().fields, sim.plan().transforms_per_step);
+        println!(
+            "{}",
+            serde_json::json!({ "plan": {
+                "full": opts.full, "bands": bands, "fields": fields, "transforms_per_tick": transforms,
+                "features": features,
+            } })
+        );
     }
     let health = Health::new();
     if let Some(bind) = extras.health_bind {

@@ -34,9 +34,11 @@ pub struct WorkCounters {
     pub ticks: u64,
     /// Sea evaluations (one per tick with ships).
     pub sea_updates: u64,
-    /// Band evaluations (one evolution and four 2D transforms each).
+    /// Band evaluations (one evolution and the plan's packed 2D transforms each: two on a
+    /// server, which computes the displacement fields only).
     pub band_updates: u64,
-    /// 2D inverse transforms of the cascades.
+    /// Packed 2D inverse transforms of the cascades (the plan's `transforms_per_step` a sea
+    /// update).
     pub cascade_transforms: u64,
     /// Plane fits (one per ship per tick).
     pub buoyancy_fits: u64,
@@ -101,7 +103,7 @@ impl Simulation {
         } else {
             planner::plan_scene(&scene, &planner::ClientView::default())?.server
         };
-        let sea = SeaState::with_bands(scene.world.clone(), &plan.bands)?;
+        let sea = plan.sea(scene.world.clone())?;
         let w = &scene.world.spectra[0];
         self.wind = Wind { speed: w.wind_speed_mps, dir: w.wind_dir_rad };
         (self.sea, self.plan, self.scene) = (sea, plan, scene);
@@ -127,7 +129,7 @@ impl Simulation {
 
     /// The world of `scene` running `plan`, with no ship yet.
     fn empty(scene: &Scene, start: WorldTime, plan: RolePlan) -> anyhow::Result<Self> {
-        let sea = SeaState::with_bands(scene.world.clone(), &plan.bands)?;
+        let sea = plan.sea(scene.world.clone())?;
         // Ships sail in the local wind: the first spectrum's (the wind sea).
         let w = &scene.world.spectra[0];
         let wind = Wind { speed: w.wind_speed_mps, dir: w.wind_dir_rad };

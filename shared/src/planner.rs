@@ -57,6 +57,7 @@ use crate::buoyancy::eigen::symmetric_eigen3;
 use crate::buoyancy::{SampleLayout, ShipClass};
 use crate::scene::Scene;
 use crate::sea::bands::{BandError, BandSpec};
+use crate::sea::cascade::FieldSet;
 use crate::sea::foam::FoamParams;
 use crate::sea::spreading::Spreading;
 use crate::sea::BandChoice;
@@ -137,7 +138,8 @@ pub enum Role {
 pub struct CostSaved {
     /// `"tick"` or `"frame"`.
     pub per: &'static str,
-    /// 2D FFTs not run (a band is four packed transforms per step).
+    /// Packed 2D FFTs not run, against every field of every band at the scene's sizes (four
+    /// packed transforms a band and step).
     pub transforms: u64,
     /// Other passes not run (foam passes, eWave steps).
     pub passes: u64,
@@ -197,8 +199,14 @@ pub struct BandDecision {
 pub struct RolePlan {
     /// The role.
     pub role: Role,
-    /// The bands it computes, with their sizes (what [`crate::SeaState::with_bands`] takes).
+    /// The bands it computes, with their sizes (what [`crate::SeaState::with_fields`] takes).
     pub bands: Vec<BandChoice>,
+    /// The fields it computes of each band (what [`crate::SeaState::with_fields`] takes):
+    /// [`FieldSet::Displacement`] on a server, [`FieldSet::All`] on a client.
+    pub fields: FieldSet,
+    /// Packed 2D inverse transforms a sea step of this plan runs: its bands times the
+    /// transforms of its field set.
+    pub transforms_per_step: u64,
     /// Every band of the scene and what the role does with it.
     pub band_decisions: Vec<BandDecision>,
     /// Every decision, with its reason.
@@ -221,9 +229,12 @@ impl RolePlan {
     pub fn full(world: &WorldParams, role: Role) -> Result<RolePlan, BandError> {
         let specs = world.layout()?;
         let client = role == Role::Client;
+        let fields = role_fields(role);
         Ok(RolePlan {
             role,
             bands: specs.iter().map(|s| BandChoice { index: s.index, n: s.n }).collect(),
+            fields,
+            transforms_per_step: (fields.transforms() * specs.len()) as u64,
             band_decisions: Vec::new(),
             features: Vec::new(),
             foam: client,
@@ -232,6 +243,11 @@ impl RolePlan {
             buoyancy: !client,
             swell: true,
         })
+    }
+
+    /// A sea that computes this plan's bands and fields.
+    pub fn sea(&self, world: WorldParams) -> Result<crate::SeaState, BandError> {
+        crate::SeaState::with_fields(world, &self.bands, self.fields)
     }
 
     /// The slope moments of the bands planned as roughness, by band index.
@@ -246,6 +262,55 @@ impl RolePlan {
     /// The feature named `name`.
     pub fn feature(&self, name: &str) -> Option<&Feature> {
         self.features.iter().find(|f| f.name == name)
+    }
+}
+
+/// The fields a role computes of each band it computes. A server reads heights and
+/// displacements (the height queries, the plane fits and the snapshots' sea heights) and
+/// Newton's Jacobian, which is the derivative of the reconstructed displacement and so comes
+/// from the same grid ([`crate::sea::sample`]): [`FieldSet::Displacement`], two packed
+/// transforms a band. A client's renderer, foam and spray read the slopes and the analytic
+/// Jacobian: [`FieldSet::All`], four. The first two transforms are the same computation in
+/// both sets, so both roles' heights on a common band agree bit for bit.
+pub fn role_fields(role: Role) -> FieldSet {
+    match role {
+        Role::Server => FieldSet::Displacement,
+        Role::Client => FieldSet::All,
+    }
+}
+
+/// The feature that states a role's field set, and what it saves against every field of
+/// its computed bands.
+fn fields_feature(role: Role, bands: &[BandChoice], full_units: f64) -> Feature {
+    let set = role_fields(role);
+    let saved_per_band = (FieldSet::All.transforms() - set.transforms()) as u64;
+    let units: f64 = bands.iter().map(|b| saved_per_band as f64 * fft_units(b.n)).sum();
+    let reason = match set {
+        FieldSet::Displacement => format!(
+            "displacement only: (Dx, Dy, h, dh/dx) in {} packed transforms a band; height queries, plane fits and \
+             snapshot heights read those, and Newton's Jacobian is the derivative of their reconstruction, so every \
+             answer is the one all eight fields give, bit for bit; the slopes along y and the analytic Jacobian \
+             ({saved_per_band} transforms a band) are not computed: {} transforms a tick",
+            set.transforms(),
+            set.transforms() * bands.len()
+        ),
+        FieldSet::All => format!(
+            "all eight fields in {} packed transforms a band: the renderer reads the slopes, foam and spray the \
+             analytic Jacobian: {} transforms a frame",
+            set.transforms(),
+            set.transforms() * bands.len()
+        ),
+    };
+    Feature {
+        name: "fields".into(),
+        enabled: true,
+        reason,
+        cost_saved: CostSaved {
+            per: if role == Role::Server { "tick" } else { "frame" },
+            transforms: saved_per_band * bands.len() as u64,
+            passes: 0,
+            relative: if full_units > 0.0 { units / full_units } else { 0.0 },
+        },
     }
 }
 
@@ -855,16 +920,23 @@ pub fn plan_scene(scene: &Scene, view: &ClientView) -> Result<Plan, PlanError> {
             },
             cost_saved: CostSaved {
                 per: "tick",
-                transforms: if buoyancy { 0 } else { 4 * server_bands.len() as u64 },
+                transforms: if buoyancy {
+                    0
+                } else {
+                    (role_fields(Role::Server).transforms() * server_bands.len()) as u64
+                },
                 passes: 0,
                 relative: if buoyancy { 0.0 } else { 1.0 },
             },
         },
         Feature { name: "swell".into(), enabled: swell, reason: swell_reason.clone(), cost_saved: no_cost("tick") },
+        fields_feature(Role::Server, &server_bands, server_full_units),
     ]);
     let server = RolePlan {
         role: Role::Server,
         bands: server_bands.clone(),
+        fields: role_fields(Role::Server),
+        transforms_per_step: (role_fields(Role::Server).transforms() * server_bands.len()) as u64,
         band_decisions: server_decisions,
         features: server_features,
         foam: false,
@@ -1010,10 +1082,13 @@ pub fn plan_scene(scene: &Scene, view: &ClientView) -> Result<Plan, PlanError> {
             cost_saved: no_cost("frame"),
         },
         Feature { name: "swell".into(), enabled: swell, reason: swell_reason, cost_saved: no_cost("frame") },
+        fields_feature(Role::Client, &client_bands, client_full_units),
     ]);
     let client = RolePlan {
         role: Role::Client,
         bands: client_bands.clone(),
+        fields: role_fields(Role::Client),
+        transforms_per_step: (role_fields(Role::Client).transforms() * client_bands.len()) as u64,
         band_decisions: client_decisions,
         features: client_features,
         foam: foam_possible,

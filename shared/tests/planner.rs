@@ -46,7 +46,10 @@ fn four_scenes_give_four_different_plans() {
         for r in [&p.server, &p.client] {
             let mut names: Vec<&str> = r.features.iter().map(|f| f.name.as_str()).collect();
             names.sort_unstable();
-            assert_eq!(names, ["band0", "band1", "band2", "band3", "buoyancy", "ewave", "foam", "spray", "swell"]);
+            assert_eq!(
+                names,
+                ["band0", "band1", "band2", "band3", "buoyancy", "ewave", "fields", "foam", "spray", "swell"]
+            );
             for f in &r.features {
                 // Decisions that depend on the scene state the numbers that made them.
                 let numeric = f.name.starts_with("band") || (r.role == planner::Role::Client && f.name == "foam");
@@ -207,13 +210,15 @@ fn planned_and_full_seas_agree_at_the_ships_within_the_stated_error() {
 fn planned_sea_counts_only_its_bands() {
     let scene = load("calm_lake");
     let p = plan_scene(&scene, &ClientView::default()).unwrap();
-    let mut sea = SeaState::with_bands(scene.world.clone(), &p.server.bands).unwrap();
+    let mut sea = p.server.sea(scene.world.clone()).unwrap();
     for k in 1..=5 {
         sea.update(WorldTime::from_micros(k * 100_000));
     }
     let c = sea.counters();
     assert_eq!(c.band_updates, 5 * p.server.bands.len() as u64);
-    assert_eq!(c.transforms, 4 * c.band_updates);
+    // The server's sea: two packed transforms a band (the displacement fields).
+    assert_eq!(c.transforms, 2 * c.band_updates);
+    assert_eq!(c.transforms, 5 * p.server.transforms_per_step);
     assert_eq!(sea.band_choices(), p.server.bands);
     // Bad subsets name the field.
     for (bad, field) in [
@@ -267,5 +272,50 @@ fn foam_model_matches_the_cpu_foam() {
         } else {
             assert!(measured < 1e-4, "{name}: measured {measured} where the model predicts {predicted}");
         }
+    }
+}
+
+/// The server's field set leaves the heights exactly as every field gives them: on each
+/// scene, the server plan's sea (displacement fields, two transforms a band) and a sea of the
+/// same bands with all eight fields (four) hold bit-identical displacement fields, and every
+/// height query (the robust Newton, the talk's fixed point, bilinear and bicubic) answers bit
+/// for bit the same, at two times and 200 points.
+#[test]
+fn server_fields_give_the_all_field_heights_bit_for_bit() {
+    use swell_shared::cascade::FieldSet;
+    for name in SCENES {
+        let scene = load(name);
+        let server = plan_scene(&scene, &ClientView::default()).unwrap().server;
+        assert_eq!(server.fields, FieldSet::Displacement, "{name}");
+        let mut lean = server.sea(scene.world.clone()).unwrap();
+        let mut all = SeaState::with_fields(scene.world.clone(), &server.bands, FieldSet::All).unwrap();
+        for t in [WorldTime::from_micros(3_250_000), WorldTime::from_micros(86_400_000_123)] {
+            lean.update(t);
+            all.update(t);
+            for (a, b) in lean.bands().iter().zip(all.bands()) {
+                for j in 0..2 {
+                    let bits = |f: &swell_shared::cascade::BandFields| -> Vec<(u32, u32)> {
+                        f.packed(j).iter().map(|c| (c.re.to_bits(), c.im.to_bits())).collect()
+                    };
+                    assert!(bits(a) == bits(b), "{name}: band {} transform {j} differs", a.spec.index);
+                }
+            }
+            let mut d = Draws(0x5e55 + t.as_micros() as u64);
+            for _ in 0..200 {
+                let (x, y) = (d.next() * 2000.0 - 1000.0, d.next() * 2000.0 - 1000.0);
+                for filter in [Filter::Bilinear, Filter::Bicubic] {
+                    lean.set_filter(filter);
+                    all.set_filter(filter);
+                    for m in [HeightMethod::robust(), HeightMethod::fixed_point(4)] {
+                        let (p, q) = (lean.height_at(x, y, m), all.height_at(x, y, m));
+                        let key = |h: swell_shared::height::HeightQuery| {
+                            (h.height_m.to_bits(), h.residual_m.to_bits(), h.iterations, h.status)
+                        };
+                        assert_eq!(key(p), key(q), "{name} {filter:?} {m:?} at ({x}, {y})");
+                    }
+                }
+            }
+        }
+        assert_eq!(2 * lean.counters().transforms, all.counters().transforms, "{name}");
     }
 }

@@ -212,13 +212,17 @@ fn plan_json_states_each_role_and_four_scenes_plan_differently() {
         let mut signature = String::new();
         for role in ["server", "client"] {
             let features = v["features"][role].as_array().unwrap_or_else(|| panic!("{name}: no features.{role}"));
-            assert_eq!(features.len(), 9, "{name} {role}: {features:?}");
+            assert_eq!(features.len(), 10, "{name} {role}: {features:?}");
             for f in features {
                 assert!(f["name"].is_string() && f["enabled"].is_boolean() && f["reason"].is_string(), "{f}");
                 let c = &f["cost_saved"];
                 assert!(c["transforms"].is_u64() && (0.0..=1.0).contains(&c["relative"].as_f64().unwrap()), "{f}");
             }
             let bands = v[role]["bands"].as_array().unwrap();
+            // The fields a role reads: a server two packed transforms a band, a client four.
+            let (fields, per_band) = if role == "server" { ("displacement", 2) } else { ("all", 4) };
+            assert_eq!(v[role]["fields"], fields, "{name} {role}");
+            assert_eq!(v[role]["transforms_per_step"].as_u64(), Some(per_band * bands.len() as u64), "{name} {role}");
             for b in bands {
                 assert!(b["index"].as_u64().unwrap() < 4 && b["n"].as_u64().unwrap().is_power_of_two(), "{b}");
             }
@@ -275,7 +279,10 @@ fn server_counters_prove_that_disabled_work_does_not_run() {
         let updates = c["sea_updates"].as_u64().unwrap();
         assert!(updates >= 5, "{c}");
         assert_eq!(c["band_updates"].as_u64().unwrap(), bands * updates, "{c}");
-        assert_eq!(c["cascade_transforms"].as_u64().unwrap(), 4 * bands * updates, "{c}");
+        // A server computes the displacement fields only: two packed transforms a band.
+        assert_eq!(plan["fields"], "displacement", "{plan}");
+        assert_eq!(plan["transforms_per_tick"].as_u64().unwrap(), 2 * bands, "{plan}");
+        assert_eq!(c["cascade_transforms"].as_u64().unwrap(), 2 * bands * updates, "{c}");
         assert_eq!(c["buoyancy_fits"].as_u64().unwrap(), 2 * c["ticks"].as_u64().unwrap(), "{c}");
         assert_eq!((c["foam_passes"].as_u64(), c["ewave_steps"].as_u64()), (Some(0), Some(0)), "{c}");
     }
