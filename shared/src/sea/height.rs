@@ -34,7 +34,20 @@ pub trait DisplacedSurface {
     fn displacement(&self, x: f64, y: f64) -> [f64; 3] {
         self.displacement_and_jacobian(x, y).0
     }
+
+    /// [`Self::displacement_and_jacobian`] of [`LANES`] points at once, each answer bit for bit
+    /// the one a single call gives: what the batched Newton ([`newton_batch`]) evaluates.
+    /// The default calls the single-point method for each; the FFT sea's sampler interleaves
+    /// the points so that their independent chains overlap.
+    fn displacement_and_jacobian_lanes(&self, s: &[[f64; 2]; LANES], out: &mut [([f64; 3], [f64; 4]); LANES]) {
+        for (o, p) in out.iter_mut().zip(s) {
+            *o = self.displacement_and_jacobian(p[0], p[1]);
+        }
+    }
 }
+
+/// Points a batched query evaluates together ([`DisplacedSurface::displacement_and_jacobian_lanes`]).
+pub const LANES: usize = 8;
 
 /// How to invert the displacement.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -102,9 +115,12 @@ impl HeightQuery {
     }
 }
 
+/// `F(s) = s + D_xy(s) - P` and `|F|^2` (the search compares squares: no `hypot` call,
+/// and `|F|` itself is taken once, for the answer).
+#[inline(always)]
 fn residual(s: [f64; 2], d: [f64; 3], p: [f64; 2]) -> ([f64; 2], f64) {
     let f = [s[0] + d[0] - p[0], s[1] + d[1] - p[1]];
-    (f, f[0].hypot(f[1]))
+    (f, f[0] * f[0] + f[1] * f[1])
 }
 
 /// The water height under `(x, y)` on `surface`.
@@ -125,36 +141,46 @@ fn fixed_point(surface: &impl DisplacedSurface, p: [f64; 2], iterations: u32, to
     // The last step also reads the derivatives, so a root on a fold is not called converged.
     let s = [p[0] - d[0], p[1] - d[1]];
     let (d, jac) = surface.displacement_and_jacobian(s[0], s[1]);
-    let (_, r) = residual(s, d, p);
-    let status = status(r, tol, jac);
-    HeightQuery { height_m: d[2], residual_m: r, source: s, iterations, evaluations: iterations, status }
+    let (_, r2) = residual(s, d, p);
+    let status = status(r2, tol * tol, jac);
+    HeightQuery { height_m: d[2], residual_m: r2.sqrt(), source: s, iterations, evaluations: iterations, status }
 }
 
+/// The Newton step `(I + J) step = -F`, `J = [[a - 1, b], [c, e - 1]]`; near a fold
+/// (`det <= 1e-3`) the fixed point's direction `-F`, which the line search shortens.
+#[inline(always)]
+fn newton_step(jac: [f64; 4], f: [f64; 2]) -> [f64; 2] {
+    let (a, b, c, e) = (1.0 + jac[0], jac[1], jac[2], 1.0 + jac[3]);
+    let det = a * e - b * c;
+    if det > 1e-3 {
+        [-(e * f[0] - b * f[1]) / det, -(a * f[1] - c * f[0]) / det]
+    } else {
+        [-f[0], -f[1]]
+    }
+}
+
+/// The shortest step the backtracking line search tries, as a fraction of the full one.
+const MIN_ALPHA: f64 = 1.0 / 64.0;
+
 fn newton(surface: &impl DisplacedSurface, p: [f64; 2], max_iterations: u32, tol: f64) -> HeightQuery {
+    let tol2 = tol * tol;
     let mut s = p;
     let (mut d, mut jac) = surface.displacement_and_jacobian(s[0], s[1]);
-    let (mut f, mut r) = residual(s, d, p);
+    let (mut f, mut r2) = residual(s, d, p);
     let mut evaluations = 1;
     let mut iterations = 0;
-    while r > tol && iterations < max_iterations {
+    while r2 > tol2 && iterations < max_iterations {
         iterations += 1;
-        // Solve (I + J) step = -F, J = [[a - 1, b], [c, e - 1]].
-        let (a, b, c, e) = (1.0 + jac[0], jac[1], jac[2], 1.0 + jac[3]);
-        let det = a * e - b * c;
-        let step = if det > 1e-3 {
-            [-(e * f[0] - b * f[1]) / det, -(a * f[1] - c * f[0]) / det]
-        } else {
-            [-f[0], -f[1]] // the fixed point's direction near a fold; the search shortens it
-        };
+        let step = newton_step(jac, f);
         let mut alpha = 1.0;
         let mut accepted = false;
-        while alpha >= 1.0 / 64.0 {
+        while alpha >= MIN_ALPHA {
             let t = [s[0] + alpha * step[0], s[1] + alpha * step[1]];
             let (dt, jt) = surface.displacement_and_jacobian(t[0], t[1]);
             evaluations += 1;
-            let (ft, rt) = residual(t, dt, p);
-            if rt < r {
-                (s, d, jac, f, r) = (t, dt, jt, ft, rt);
+            let (ft, rt2) = residual(t, dt, p);
+            if rt2 < r2 {
+                (s, d, jac, f, r2) = (t, dt, jt, ft, rt2);
                 accepted = true;
                 break;
             }
@@ -164,7 +190,133 @@ fn newton(surface: &impl DisplacedSurface, p: [f64; 2], max_iterations: u32, tol
             break;
         }
     }
-    HeightQuery { height_m: d[2], residual_m: r, source: s, iterations, evaluations, status: status(r, tol, jac) }
+    let status = status(r2, tol2, jac);
+    HeightQuery { height_m: d[2], residual_m: r2.sqrt(), source: s, iterations, evaluations, status }
+}
+
+/// The safeguarded Newton query of every point `(xs[i], ys[i])`, into `out[i]`: each answer
+/// bit for bit the one [`height_at`] gives with [`HeightMethod::Newton`], whatever the batch
+/// or the point's place in it.
+///
+/// [`LANES`] points are in flight at once, each with its own state (the iterate, the step, the
+/// line search's fraction); every round evaluates the surface at each lane's next trial point
+/// in one call ([`DisplacedSurface::displacement_and_jacobian_lanes`]), and a lane whose query
+/// is done takes the next point of the batch, so lanes never wait for the slowest query of a
+/// group. The arithmetic of each query is the single-point method's, in the same order.
+///
+/// # Panics
+///
+/// If the slices differ in length.
+pub fn newton_batch(
+    surface: &impl DisplacedSurface,
+    xs: &[f64],
+    ys: &[f64],
+    max_iterations: u32,
+    tol: f64,
+    out: &mut [HeightQuery],
+) {
+    assert!(xs.len() == ys.len() && ys.len() == out.len(), "newton_batch: slices of different lengths");
+    #[derive(Clone, Copy)]
+    struct Lane {
+        /// The point's index; `usize::MAX` for an idle lane.
+        index: usize,
+        p: [f64; 2],
+        s: [f64; 2],
+        d: [f64; 3],
+        jac: [f64; 4],
+        f: [f64; 2],
+        r2: f64,
+        step: [f64; 2],
+        alpha: f64,
+        iterations: u32,
+        evaluations: u32,
+        /// False until the start point's evaluation is in.
+        started: bool,
+    }
+    const IDLE: usize = usize::MAX;
+    let idle = Lane {
+        index: IDLE,
+        p: [0.0; 2],
+        s: [0.0; 2],
+        d: [0.0; 3],
+        jac: [0.0; 4],
+        f: [0.0; 2],
+        r2: 0.0,
+        step: [0.0; 2],
+        alpha: 1.0,
+        iterations: 0,
+        evaluations: 0,
+        started: false,
+    };
+    let tol2 = tol * tol;
+    let mut lanes = [idle; LANES];
+    let mut trial = [[0.0f64; 2]; LANES];
+    let mut values = [([0.0f64; 3], [0.0f64; 4]); LANES];
+    let mut next = 0;
+    let mut busy = 0;
+    // A lane that takes point `i` evaluates it first (the start `s = P`).
+    let take = |lane: &mut Lane, trial: &mut [f64; 2], next: &mut usize| -> bool {
+        if *next == xs.len() {
+            *lane = idle;
+            return false;
+        }
+        let p = [xs[*next], ys[*next]];
+        *lane = Lane { index: *next, p, s: p, ..idle };
+        *trial = p;
+        *next += 1;
+        true
+    };
+    for (lane, t) in lanes.iter_mut().zip(trial.iter_mut()) {
+        busy += usize::from(take(lane, t, &mut next));
+    }
+    let finish = |l: &Lane| HeightQuery {
+        height_m: l.d[2],
+        residual_m: l.r2.sqrt(),
+        source: l.s,
+        iterations: l.iterations,
+        evaluations: l.evaluations,
+        status: status(l.r2, tol2, l.jac),
+    };
+    while busy > 0 {
+        surface.displacement_and_jacobian_lanes(&trial, &mut values);
+        for ((lane, t), &(dt, jt)) in lanes.iter_mut().zip(trial.iter_mut()).zip(&values) {
+            if lane.index == IDLE {
+                continue;
+            }
+            lane.evaluations += 1;
+            let (ft, rt2) = residual(*t, dt, lane.p);
+            // Where the scalar method would go next: a new Newton step, a shorter trial of
+            // the same step, or the end.
+            let search = if !lane.started {
+                (lane.started, lane.d, lane.jac, lane.f, lane.r2) = (true, dt, jt, ft, rt2);
+                false
+            } else if rt2 < lane.r2 {
+                (lane.s, lane.d, lane.jac, lane.f, lane.r2) = (*t, dt, jt, ft, rt2);
+                false
+            } else {
+                lane.alpha *= 0.5;
+                true
+            };
+            let more = if search {
+                lane.alpha >= MIN_ALPHA
+            } else if lane.r2 > tol2 && lane.iterations < max_iterations {
+                lane.iterations += 1;
+                lane.step = newton_step(lane.jac, lane.f);
+                lane.alpha = 1.0;
+                true
+            } else {
+                false
+            };
+            if more {
+                *t = [lane.s[0] + lane.alpha * lane.step[0], lane.s[1] + lane.alpha * lane.step[1]];
+            } else {
+                out[lane.index] = finish(lane);
+                if !take(lane, t, &mut next) {
+                    busy -= 1;
+                }
+            }
+        }
+    }
 }
 
 /// `det(I + J)` of a Jacobian `[dDx/dx, dDx/dy, dDy/dx, dDy/dy]`: negative or zero where the
@@ -173,8 +325,9 @@ pub fn fold_determinant(jac: [f64; 4]) -> f64 {
     (1.0 + jac[0]) * (1.0 + jac[3]) - jac[1] * jac[2]
 }
 
-fn status(r: f64, tol: f64, jac: [f64; 4]) -> QueryStatus {
-    if r > tol || !r.is_finite() {
+/// The status of a query with squared residual `r2` against the squared tolerance `tol2`.
+fn status(r2: f64, tol2: f64, jac: [f64; 4]) -> QueryStatus {
+    if r2 > tol2 || !r2.is_finite() {
         QueryStatus::NotConverged
     } else if fold_determinant(jac) <= 0.0 {
         QueryStatus::Folded
@@ -242,6 +395,46 @@ mod tests {
                 if q.converged() {
                     let jx = 1.0 - 1.5 * (t.k * q.source[0]).cos();
                     assert!(jx > 0.0, "{m:?} reported a converged root on the overhang: {q:?}");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn the_batch_answers_each_point_as_the_single_query_does() {
+        // Mild, near a fold and past folding, with points the search must backtrack at;
+        // odd batch lengths leave lanes idle at the tail; NaN and infinite points are
+        // answered (not converged) without disturbing their neighbours.
+        let key = |q: &HeightQuery| {
+            (
+                q.height_m.to_bits(),
+                q.residual_m.to_bits(),
+                q.source.map(f64::to_bits),
+                q.iterations,
+                q.evaluations,
+                q.status,
+            )
+        };
+        for k in [0.1, 0.95, 1.5] {
+            let t = Trochoid { a: 1.0, k, lambda: 1.0 };
+            let mut xs: Vec<f64> = (0..61).map(|i| i as f64 * 0.0913 - 1.0).collect();
+            xs.extend([f64::NAN, f64::INFINITY, 1e300, -0.0]);
+            let ys: Vec<f64> = xs.iter().map(|x| 0.3 * x).collect();
+            for len in [0, 1, 7, 8, 9, xs.len()] {
+                for (iters, tol) in [(12, 1e-4), (3, 1e-9), (0, 1e-4)] {
+                    let blank = height_at(&t, 0.0, 0.0, HeightMethod::robust());
+                    let mut out = vec![blank; len];
+                    newton_batch(&t, &xs[..len], &ys[..len], iters, tol, &mut out);
+                    let mut statuses = std::collections::BTreeSet::new();
+                    for i in 0..len {
+                        let m = HeightMethod::Newton { max_iterations: iters, tolerance_m: tol };
+                        let want = height_at(&t, xs[i], ys[i], m);
+                        assert_eq!(key(&out[i]), key(&want), "k {k}, point {i} of {len}: {:?} vs {want:?}", out[i]);
+                        statuses.insert(format!("{:?}", want.status));
+                    }
+                    if len == xs.len() && iters == 12 && k == 1.5 {
+                        assert_eq!(statuses.len(), 3, "past folding every outcome occurs: {statuses:?}");
+                    }
                 }
             }
         }

@@ -16,7 +16,7 @@
 use rustfft::num_complex::Complex32;
 
 use crate::sea::cascade::BandFields;
-use crate::sea::height::DisplacedSurface;
+use crate::sea::height::{DisplacedSurface, LANES};
 
 /// Reconstruction filter.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -165,10 +165,10 @@ impl<'a> Grid<'a> {
         let (j, fy) = split(y * self.scale);
         let (wx, dwx) = catmull_rom(fx);
         let (wy, dwy) = catmull_rom(fy);
-        let xs = [-1i64, 0, 1, 2].map(|o| (i + o) as usize & mask);
+        let xs = [-1i64, 0, 1, 2].map(|o| i.wrapping_add(o) as usize & mask);
         let mut t = Taps::default();
         for (k, oy) in [-1i64, 0, 1, 2].into_iter().enumerate() {
-            let row = ((j + oy) as usize & mask) * self.n;
+            let row = (j.wrapping_add(oy) as usize & mask) * self.n;
             let (mut r, mut rd) = ([0.0f32; 4], [0.0f32; 4]);
             for (c, &xi) in xs.iter().enumerate() {
                 let v = self.cell(row + xi);
@@ -252,6 +252,24 @@ impl DisplacedSurface for Sampler<'_> {
         Sampler::displacement_and_jacobian(self, x, y)
     }
 
+    /// Band by band, every lane's taps: the lanes' chains are independent, so the core
+    /// overlaps their loads and arithmetic, and one band's grid serves all of them before the
+    /// next band's is read. Each lane sums its bands in the order the single-point method
+    /// does, so its answer is that method's bit for bit.
+    #[inline]
+    fn displacement_and_jacobian_lanes(&self, s: &[[f64; 2]; LANES], out: &mut [([f64; 3], [f64; 4]); LANES]) {
+        let mut t = [Taps::default(); LANES];
+        for g in &self.grids[..self.len] {
+            for (t, p) in t.iter_mut().zip(s) {
+                *t = t.add(g.taps(p[0], p[1], self.filter));
+            }
+        }
+        for (o, t) in out.iter_mut().zip(&t) {
+            let v = t.value.map(f64::from);
+            *o = ([v[0], v[1], v[2]], [t.ddx[0] as f64, t.ddy[0] as f64, t.ddx[1] as f64, t.ddy[1] as f64]);
+        }
+    }
+
     #[inline]
     fn displacement(&self, x: f64, y: f64) -> [f64; 3] {
         Sampler::displacement(self, x, y)
@@ -281,7 +299,7 @@ impl Stencil {
         };
         for (b, oy) in offsets.iter().enumerate() {
             for (a, ox) in offsets.iter().enumerate() {
-                let idx = ((j + oy) as usize & mask) * n + ((i + ox) as usize & mask);
+                let idx = (j.wrapping_add(*oy) as usize & mask) * n + (i.wrapping_add(*ox) as usize & mask);
                 s.idx[s.len] = idx as u32;
                 s.w[s.len] = f64::from(wx[a]) * f64::from(wy[b]);
                 s.len += 1;

@@ -255,8 +255,9 @@ impl SeaState {
     }
 
     /// The water height under each world point `(xs[i], ys[i])`, with the sea's filter and
-    /// `method`: one pass over a batch (structure of arrays), each answer the one
-    /// [`Self::height_at`] gives.
+    /// `method`: one pass over a batch (structure of arrays), each answer bit for bit the one
+    /// [`Self::height_at`] gives. Newton's queries run [`height::LANES`] at a time
+    /// ([`height::newton_batch`]); the talk's fixed point one by one.
     ///
     /// # Panics
     ///
@@ -264,13 +265,21 @@ impl SeaState {
     pub fn height_queries(&self, xs: &[f64], ys: &[f64], method: HeightMethod, out: &mut [HeightQuery]) {
         assert!(xs.len() == ys.len() && ys.len() == out.len(), "height_queries: slices of different lengths");
         let sampler = self.sampler(self.filter);
-        for ((o, &x), &y) in out.iter_mut().zip(xs).zip(ys) {
-            *o = height::height_at(&sampler, x, y, method);
+        match method {
+            HeightMethod::Newton { max_iterations, tolerance_m } => {
+                height::newton_batch(&sampler, xs, ys, max_iterations, tolerance_m, out)
+            }
+            HeightMethod::FixedPoint { .. } => {
+                for ((o, &x), &y) in out.iter_mut().zip(xs).zip(ys) {
+                    *o = height::height_at(&sampler, x, y, method);
+                }
+            }
         }
     }
 
     /// The robust query's height under each `(xs[i], ys[i])` ([`WaterSurface::water_height`]
-    /// for a batch): what buoyancy samples.
+    /// for a batch, bit for bit): what buoyancy samples. Runs in slices of [`WATER_BATCH`]
+    /// points with the stack as scratch (no allocation).
     ///
     /// # Panics
     ///
@@ -278,11 +287,30 @@ impl SeaState {
     pub fn water_heights(&self, xs: &[f64], ys: &[f64], out: &mut [f64]) {
         assert!(xs.len() == ys.len() && ys.len() == out.len(), "water_heights: slices of different lengths");
         let sampler = self.sampler(self.filter);
-        for ((o, &x), &y) in out.iter_mut().zip(xs).zip(ys) {
-            *o = height::height_at(&sampler, x, y, HeightMethod::robust()).height_m;
+        let HeightMethod::Newton { max_iterations, tolerance_m } = HeightMethod::robust() else {
+            unreachable!("the robust query is Newton's")
+        };
+        let blank = HeightQuery {
+            height_m: 0.0,
+            residual_m: 0.0,
+            source: [0.0; 2],
+            iterations: 0,
+            evaluations: 0,
+            status: height::QueryStatus::NotConverged,
+        };
+        let mut q = [blank; WATER_BATCH];
+        for ((x, y), o) in xs.chunks(WATER_BATCH).zip(ys.chunks(WATER_BATCH)).zip(out.chunks_mut(WATER_BATCH)) {
+            let q = &mut q[..x.len()];
+            height::newton_batch(&sampler, x, y, max_iterations, tolerance_m, q);
+            for (o, q) in o.iter_mut().zip(q.iter()) {
+                *o = q.height_m;
+            }
         }
     }
 }
+
+/// Points of one slice of [`SeaState::water_heights`] (its answers on the stack).
+pub const WATER_BATCH: usize = 256;
 
 impl DisplacedSurface for SeaState {
     fn displacement_and_jacobian(&self, x: f64, y: f64) -> ([f64; 3], [f64; 4]) {
