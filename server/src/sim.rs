@@ -63,7 +63,23 @@ pub struct Simulation {
     tick: u64,
     next_id: u32,
     counters: WorkCounters,
+    batch: Batch,
 }
+
+/// The scratch of a tick's batched height queries, kept from tick to tick.
+#[derive(Debug, Default)]
+struct Batch {
+    /// Every sample of every ship that steps, ship after ship (each ship's hull samples, then
+    /// its centre).
+    xs: Vec<f64>,
+    ys: Vec<f64>,
+    heights: Vec<f64>,
+    /// Each ship's `(first point, points, dt)`; no points for a ship that waits this tick.
+    spans: Vec<(usize, usize, f64)>,
+}
+
+/// Points of one task of the batched height queries.
+const BATCH_CHUNK: usize = 1024;
 
 impl Simulation {
     /// Builds the world of a validated scene at world time `start`, computing what the
@@ -145,6 +161,7 @@ impl Simulation {
             tick: 0,
             next_id: 0,
             counters: WorkCounters::default(),
+            batch: Batch::default(),
         })
     }
 
@@ -263,22 +280,62 @@ impl Simulation {
         self.counters.band_updates = sea.band_updates;
         self.counters.cascade_transforms = sea.transforms;
         let secs = t.as_secs_f64();
-        // Ships are posed across the threads of the current rayon pool (the global one, sized
-        // by `--threads`). Each ship reads only the sea and writes only itself, so the result
-        // is bitwise the same for any thread count (`server/tests/threads.rs`).
+        // Every ship steps in three phases, each across the threads of the current rayon pool
+        // (the global one, sized by `--threads`): sail and place the hull's samples (and the
+        // centre, whose height the snapshot carries); the water height under every sample of
+        // every ship in one batch; plane fit and spring. Every ship and every query reads only
+        // the sea and its own inputs, and the batch answers each point as a single query does,
+        // so the world is bitwise the same for any thread count (`server/tests/threads.rs`)
+        // and the same as `Ship::step` on the sea.
         let (sea, wind, now) = (&self.sea, self.wind, t.as_micros());
+        let Batch { xs, ys, heights, spans } = &mut self.batch;
+        spans.clear();
+        let mut total = 0;
+        for s in &self.ships {
+            // A ship handed over by a server that ticks ahead of us waits for our clock.
+            let dt = (now - s.time_us) as f64 * 1e-6;
+            let len = if dt.is_finite() && dt > 0.0 { s.ship.class.sample_count() + 1 } else { 0 };
+            spans.push((total, len, dt));
+            total += len;
+        }
+        xs.resize(total, 0.0);
+        ys.resize(total, 0.0);
+        heights.resize(total, 0.0);
+        {
+            let (mut xr, mut yr) = (&mut xs[..], &mut ys[..]);
+            let mut parts = Vec::with_capacity(self.ships.len());
+            for (s, &(_, len, dt)) in self.ships.iter_mut().zip(spans.iter()) {
+                let (x, rest_x) = std::mem::take(&mut xr).split_at_mut(len);
+                let (y, rest_y) = std::mem::take(&mut yr).split_at_mut(len);
+                (xr, yr) = (rest_x, rest_y);
+                parts.push((s, x, y, dt));
+            }
+            parts.par_iter_mut().for_each(|(s, x, y, dt)| {
+                if x.is_empty() || !s.ship.sail(*dt, s.input, wind) {
+                    return;
+                }
+                s.time_us = now;
+                let n = x.len() - 1;
+                s.ship.sample_positions(&mut x[..n], &mut y[..n]);
+                (x[n], y[n]) = (s.ship.sail.x, s.ship.sail.y);
+            });
+        }
+        xs.par_chunks(BATCH_CHUNK)
+            .zip(ys.par_chunks(BATCH_CHUNK))
+            .zip(heights.par_chunks_mut(BATCH_CHUNK))
+            .for_each(|((x, y), h)| sea.water_heights(x, y, h));
+        let (xs, ys, heights) = (&xs[..], &ys[..], &heights[..]);
         let fits: u64 = self
             .ships
             .par_iter_mut()
-            .map(|s| {
-                // A ship handed over by a server that ticks ahead of us waits for our clock.
-                let dt = (now - s.time_us) as f64 * 1e-6;
-                if dt <= 0.0 {
+            .zip(spans.par_iter())
+            .map(|(s, &(start, len, dt))| {
+                if len == 0 {
                     return 0;
                 }
-                s.time_us = now;
-                s.ship.step(dt, s.input, wind, sea, secs);
-                s.sea_height_m = sea_height(sea, s.ship.sail.x, s.ship.sail.y);
+                let (n, span) = (len - 1, start..start + len - 1);
+                s.ship.settle(&xs[span.clone()], &ys[span.clone()], &heights[span], dt, secs);
+                s.sea_height_m = heights[start + n];
                 1
             })
             .sum();

@@ -54,3 +54,36 @@ fn ships_posed_on_any_number_of_threads_are_bitwise_identical() {
         assert!(first.is_none(), "{threads} threads: bits differ from one thread's at word {first:?}");
     }
 }
+
+/// The batched tick (every ship's samples in one batch of height queries) poses every ship
+/// bit for bit as `Ship::step` does for one ship at a time on the same sea: the batch is an
+/// order of work, not another model.
+#[test]
+fn the_batched_tick_is_ship_step_bit_for_bit() {
+    use swell_shared::buoyancy::Wind;
+    use swell_shared::surface::WaterSurface;
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../scenes/harbor_battle.toml");
+    let scene = scene::load(path).expect("scene");
+    let mut sim = Simulation::new(&scene, WorldTime::from_micros(2_000_000_000)).expect("sim");
+    let classes = sim.classes().to_vec();
+    for i in 0..12 {
+        let id = sim.spawn(classes[i % classes.len()].clone(), i as f64 * 45.0 - 250.0, 30.0, i as f64).expect("spawn");
+        sim.set_input(id, ShipInput { helm: 0.3, sail: 1.0 });
+    }
+    let mut ships: Vec<_> = sim.ships().iter().map(|s| (s.ship.clone(), s.input)).collect();
+    let mut sea = sim.plan().sea(scene.world.clone()).expect("sea");
+    let w = &scene.world.spectra[0];
+    let wind = Wind { speed: w.wind_speed_mps, dir: w.wind_dir_rad };
+    for _ in 0..8 {
+        let before = sim.time().as_micros();
+        sim.tick(0.1);
+        let t = sim.time();
+        sea.update(t);
+        for ((ship, input), got) in ships.iter_mut().zip(sim.ships()) {
+            ship.step((t.as_micros() - before) as f64 * 1e-6, *input, wind, &sea, t.as_secs_f64());
+            assert_eq!(&got.ship, ship, "ship {}", got.id);
+            assert_eq!(got.sea_height_m.to_bits(), sea.water_height(ship.sail.x, ship.sail.y).to_bits());
+        }
+    }
+    assert!(ships.iter().any(|(s, _)| s.pose.pitch != 0.0 && s.sail.speed > 0.0), "nothing moved");
+}

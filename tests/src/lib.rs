@@ -17,6 +17,7 @@
 //! | 8 GPU | [`gpu_study`] | the CPU cascades |
 
 pub mod attack;
+pub mod bench;
 pub mod buoyancy_study;
 pub mod clock_study;
 pub mod ewave_report;

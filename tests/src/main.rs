@@ -14,6 +14,10 @@
 //! - `swell-report attack --kind KIND --connect ADDR --cert FILE`: one attack on a running
 //!   server (stream sink, ghosts, non-reader, connection flood, request flood, resume race),
 //!   its figures as JSON.
+//! - `swell-report bench [--json] [--budget-s S] [--ships N]`: the server's throughput in one
+//!   run: cascade step against bare RustFFT at 128 and 256, pose and spring per ship at 4, 16
+//!   and 64 samples, the tick of 10,000 ships on one thread and on all, and the ships one
+//!   core poses in 50 ms (see the library's `bench` module).
 //! - `swell-report soak --minutes M`: players join, sail, fire and leave at random against a
 //!   real server; RSS over time, tick lateness and whether ships are conserved, as JSON.
 
@@ -24,7 +28,7 @@ use anyhow::Context;
 use clap::{Parser, Subcommand};
 use swell_shared::scene;
 use swell_tests::study::Size;
-use swell_tests::{attack, buoyancy_study, ewave_report, gpu_study, report, soak};
+use swell_tests::{attack, bench, buoyancy_study, ewave_report, gpu_study, report, soak};
 
 #[derive(Parser, Debug)]
 #[command(name = "swell-report", version, about = "Error against run time for Swell's numerical methods")]
@@ -94,6 +98,21 @@ enum Command {
     Attack(attack::AttackArgs),
     /// Players join, sail, fire and leave at random against a real server for `--minutes`.
     Soak(soak::SoakArgs),
+    /// The server's throughput: cascade overhead, pose per ship, ticks of 10,000 ships.
+    Bench {
+        /// One JSON object instead of a table.
+        #[arg(long)]
+        json: bool,
+        /// Seconds to spend in all (shared between the figures).
+        #[arg(long, default_value_t = 30.0)]
+        budget_s: f64,
+        /// Ships of the tick figures.
+        #[arg(long, default_value_t = 10_000)]
+        ships: usize,
+        /// Folder of the shipped scenes.
+        #[arg(long, default_value = "scenes")]
+        scenes: PathBuf,
+    },
 }
 
 fn main() -> ExitCode {
@@ -175,6 +194,16 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         }
         Command::Ewave { scenario, out, n } => println!("{}", ewave_report::run(&scenario, n, &out)?),
         Command::Attack(a) => println!("{}", attack::run(&a)?),
+        Command::Bench { json, budget_s, ships, scenes } => {
+            let scenes =
+                if scenes.is_dir() { scenes } else { PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../scenes") };
+            let v = bench::run(&bench::Options { scenes, budget_s, ships })?;
+            if json {
+                println!("{v}");
+            } else {
+                println!("{}", serde_json::to_string_pretty(&v)?);
+            }
+        }
         Command::Soak(a) => {
             let r = soak::run(&a)?;
             println!("{r}");

@@ -297,3 +297,32 @@ fn connection_caps_out_of_range_are_refused_naming_the_flag() {
         assert!(err.contains(&format!("{flag} {value}")), "{flag} {value}: {err}");
     }
 }
+
+#[test]
+fn bench_json_reports_every_throughput_figure() {
+    // A tiny budget: each figure still takes its few rounds (10,000 ships, a few ticks).
+    let out = util::run("swell-report", &["bench", "--json", "--budget-s", "0.2"]);
+    assert!(out.status.success(), "{}", util::stderr(&out));
+    let v: Value = serde_json::from_str(util::stdout(&out).trim()).unwrap();
+    let num = |k: &str| v[k].as_f64().unwrap_or_else(|| panic!("{k} is not a number: {v}"));
+    assert!(num("cores") >= 1.0 && num("threads") >= 1.0, "{v}");
+    for k in ["cascade_overhead_ratio_128", "cascade_overhead_ratio_256"] {
+        // The shape, not the speed: five rounds of a debug build on a loaded machine put a
+        // ratio anywhere near 1 (measured 0.54 to 1.43); a zero, a NaN or a wild value means a
+        // side measured nothing.
+        assert!((0.1..100.0).contains(&num(k)), "{k}: {v}");
+        assert_eq!(v["cascade"][&k[23..]]["transforms"], 16, "{k}: every field of four bands: {v}");
+    }
+    let pose = |s: &str| v["ship_pose_us"][s].as_f64().unwrap_or_else(|| panic!("ship_pose_us.{s}: {v}"));
+    assert!(pose("4") > 0.0 && pose("4") < pose("64"), "64 samples cost no more than 4: {v}");
+    assert!(pose("16").is_finite());
+    for k in ["one_thread", "all_threads"] {
+        let t = v["tick_ms_10k_ships"][k].as_f64().unwrap_or_else(|| panic!("tick_ms_10k_ships.{k}: {v}"));
+        assert!(t > 0.0 && t <= v["tick_ms_10k_ships_max"][k].as_f64().unwrap(), "{k}: {v}");
+    }
+    assert!(num("ships_per_tick_50ms_one_core") >= 0.0, "{v}");
+    assert_eq!(v["sea"]["fields"], "displacement", "the server's sea: {v}");
+    let bad = util::run("swell-report", &["bench", "--budget-s", "0"]);
+    assert_eq!(bad.status.code(), Some(2));
+    assert!(util::stderr(&bad).contains("--budget-s 0"), "{}", util::stderr(&bad));
+}

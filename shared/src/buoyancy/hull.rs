@@ -165,6 +165,22 @@ impl ShipClass {
         }
     }
 
+    /// Body-frame sample `i` of [`Self::sample_points`] (no allocation).
+    ///
+    /// # Panics
+    ///
+    /// If `i >= self.sample_count()`.
+    #[inline]
+    pub fn sample_point(&self, i: usize) -> [f64; 2] {
+        assert!(i < self.sample_count(), "sample {i} of {}", self.sample_count());
+        let (l, b) = (self.length_m, self.beam_m);
+        match self.layout {
+            SampleLayout::Grid { along, across } => [cell(i / across, along, l), cell(i % across, across, b)],
+            SampleLayout::KeelAndBeam { n } if i < n => [cell(i, n, l), 0.0],
+            SampleLayout::KeelAndBeam { n } => [0.0, cell(i - n, n, b)],
+        }
+    }
+
     /// Body-frame (x forward, y to port) sample positions over the rectangular waterplane.
     pub fn sample_points(&self) -> Vec<[f64; 2]> {
         let (l, b) = (self.length_m, self.beam_m);

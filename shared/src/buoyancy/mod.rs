@@ -79,6 +79,10 @@ impl Ship {
     /// One tick of `dt` (s) ending at world time `t`, the instant `surface` is
     /// frozen at: sail, sample the sea, fit the plane, target pose, spring. A `dt`
     /// that is zero, negative or not finite changes nothing.
+    ///
+    /// The same as [`Self::sail`], then [`Self::sample_positions`], the water heights there
+    /// and [`Self::settle`]: what a server runs for every ship at once, with the heights of
+    /// all ships in one batch.
     pub fn step(
         &mut self,
         dt: f64,
@@ -87,12 +91,39 @@ impl Ship {
         surface: &(impl WaterSurface + ?Sized),
         t: f64,
     ) -> &Pose {
-        if !(dt.is_finite() && dt > 0.0) {
+        if !self.sail(dt, input, wind) {
             return &self.pose;
         }
+        let n = self.class.sample_count();
+        let (mut xs, mut ys) = (vec![0.0; n], vec![0.0; n]);
+        self.sample_positions(&mut xs, &mut ys);
+        let hs: Vec<f64> = xs.iter().zip(&ys).map(|(&x, &y)| surface.water_height(x, y)).collect();
+        self.settle(&xs, &ys, &hs, dt, t)
+    }
+
+    /// The first phase of a step: sail for `dt` (s). False, and nothing changes, for a `dt`
+    /// that is zero, negative or not finite (the step then stops here).
+    pub fn sail(&mut self, dt: f64, input: ShipInput, wind: Wind) -> bool {
+        if !(dt.is_finite() && dt > 0.0) {
+            return false;
+        }
         sailing::step(&mut self.sail, &self.sail_params, input, wind.speed, wind.dir + std::f64::consts::PI, dt);
+        true
+    }
+
+    /// The second phase: the world `(x, y)` of the hull's samples where the ship now is
+    /// (each slice [`ShipClass::sample_count`] long), whose water heights [`Self::settle`]
+    /// takes.
+    pub fn sample_positions(&self, xs: &mut [f64], ys: &mut [f64]) {
+        pose::sample_positions(&self.class, self.sail.x, self.sail.y, self.sail.heading, xs, ys);
+    }
+
+    /// The last phase of a step of `dt` (s) ending at world time `t`: the plane through the
+    /// samples `(xs[i], ys[i], heights[i])`, the target pose and the spring.
+    pub fn settle(&mut self, xs: &[f64], ys: &[f64], heights: &[f64], dt: f64, t: f64) -> &Pose {
+        let points: Vec<rotation::Vec3> = xs.iter().zip(ys).zip(heights).map(|((&x, &y), &h)| [x, y, h]).collect();
         let s = &self.sail;
-        let target = target_pose(&self.class, s.x, s.y, s.heading, surface, Some(&self.pose));
+        let target = pose::target_pose_from_points(&self.class, s.x, s.y, s.heading, &points, Some(&self.pose));
         self.pose = self.spring.step(&target.pose, &self.spring_params, dt);
         self.target = Some(target);
         self.time = t;

@@ -82,7 +82,13 @@ impl PlaneFit {
 /// Fits a plane to `points`. `previous_normal` (any length, any sign) decides the
 /// orientation about the undetermined axes of a degenerate point set.
 pub fn fit_plane(points: &[Vec3], previous_normal: Option<Vec3>) -> Result<PlaneFit, FitError> {
-    let finite: Vec<Vec3> = points.iter().copied().filter(|p| p.iter().all(|c| c.is_finite())).collect();
+    let is_finite = |p: &Vec3| p.iter().all(|c| c.is_finite());
+    // The usual case, every point finite, copies nothing.
+    let finite: std::borrow::Cow<'_, [Vec3]> = if points.iter().all(is_finite) {
+        points.into()
+    } else {
+        points.iter().copied().filter(is_finite).collect::<Vec<_>>().into()
+    };
     let skipped = points.len() - finite.len();
     if finite.is_empty() {
         return Err(FitError::NoFinitePoints { skipped });

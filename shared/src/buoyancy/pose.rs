@@ -72,6 +72,23 @@ impl TargetPose {
     }
 }
 
+/// World `(x, y)` of the class's samples for a ship at `(x, y)` facing `heading`, into
+/// `xs` and `ys` (each [`ShipClass::sample_count`] long): the points whose water heights a
+/// pose needs.
+///
+/// # Panics
+///
+/// If a slice is not [`ShipClass::sample_count`] long.
+pub fn sample_positions(class: &ShipClass, x: f64, y: f64, heading: f64, xs: &mut [f64], ys: &mut [f64]) {
+    let n = class.sample_count();
+    assert!(xs.len() == n && ys.len() == n, "sample_positions: {} and {} slots for {n} samples", xs.len(), ys.len());
+    let (s, c) = heading.sin_cos();
+    for (i, (wx, wy)) in xs.iter_mut().zip(ys.iter_mut()).enumerate() {
+        let [bx, by] = class.sample_point(i);
+        (*wx, *wy) = (x + c * bx - s * by, y + s * bx + c * by);
+    }
+}
+
 /// World points `(x, y, water height)` of the class's samples for a ship at `(x, y)`
 /// facing `heading`.
 pub fn sample_sea(
@@ -81,12 +98,10 @@ pub fn sample_sea(
     heading: f64,
     surface: &(impl WaterSurface + ?Sized),
 ) -> Vec<Vec3> {
-    let (s, c) = heading.sin_cos();
-    let world = |[bx, by]: [f64; 2]| {
-        let (wx, wy) = (x + c * bx - s * by, y + s * bx + c * by);
-        [wx, wy, surface.water_height(wx, wy)]
-    };
-    class.sample_points().into_iter().map(world).collect()
+    let n = class.sample_count();
+    let (mut xs, mut ys) = (vec![0.0; n], vec![0.0; n]);
+    sample_positions(class, x, y, heading, &mut xs, &mut ys);
+    xs.iter().zip(&ys).map(|(&wx, &wy)| [wx, wy, surface.water_height(wx, wy)]).collect()
 }
 
 /// The target pose of a ship of `class` at `(x, y)` facing `heading`: heave is the
@@ -102,9 +117,22 @@ pub fn target_pose(
     previous: Option<&Pose>,
 ) -> TargetPose {
     let points = sample_sea(class, x, y, heading, surface);
+    target_pose_from_points(class, x, y, heading, &points, previous)
+}
+
+/// [`target_pose`] from the sampled world points `(x, y, water height)` (from
+/// [`sample_positions`] and a batch of height queries).
+pub fn target_pose_from_points(
+    class: &ShipClass,
+    x: f64,
+    y: f64,
+    heading: f64,
+    points: &[Vec3],
+    previous: Option<&Pose>,
+) -> TargetPose {
     let prev_up = previous.map(Pose::up);
     let draft = class.equilibrium_draft();
-    let Ok(fit) = fit_plane(&points, prev_up) else {
+    let Ok(fit) = fit_plane(points, prev_up) else {
         let fallback = previous.map_or(Pose::level([x, y, -draft], heading), |p| Pose {
             position: [x, y, p.position[2]],
             heading,
