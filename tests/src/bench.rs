@@ -9,12 +9,14 @@
 //! - `ship_pose_us`: the pose and spring of one ship at 4, 16 and 64 hull samples on one
 //!   thread, as the server runs them (every sample of a fleet of 256 ships in one batch of
 //!   height queries, then each ship's plane fit and spring), per ship, on the storm sea of
-//!   the server's plan; `ship_pose_us_one_at_a_time` the same with each sample its own query
+//!   the server's plan for the storm's own ships (`pose_sea`: four bands, its 18 m sloop keeps
+//!   the finest); `ship_pose_us_one_at_a_time` the same with each sample its own query
 //!   (`target_pose` then the spring step, the path before batching).
 //! - `tick_ms_10k_ships`: the median server tick (`Simulation::advance_to` at 10 Hz: the sea
 //!   step, sailing, the batched queries, plane fits and springs) of 10,000 ships of 16
 //!   samples on the storm, on one thread and on every thread; `tick_ms_10k_ships_max` the
-//!   slowest tick measured (a 10 Hz server skips a tick past 100 ms).
+//!   slowest tick measured (a 10 Hz server skips a tick past 100 ms). `sea` is the plan of
+//!   that fleet (its 40 m hulls let the planner drop the storm's finest band).
 //! - `ships_per_tick_50ms_one_core`: from the one-thread ticks, the ships one core poses in a
 //!   50 ms tick: `(50 ms - sea step) / (per-ship cost in the tick)`.
 //!
@@ -250,6 +252,8 @@ pub fn run(opts: &Options) -> anyhow::Result<Value> {
         "cascade_overhead_ratio_256_displacement": ratio("256_displacement"),
         "cascade": cascade,
         "ship_pose_us": pose,
+        "pose_sea": { "scene": storm.name, "bands": sea.band_choices().iter().map(|c| json!({ "index": c.index, "n": c.n }))
+                          .collect::<Vec<_>>(), "fields": sea.field_set() },
         "ship_pose_us_one_at_a_time": pose_single,
         "ships_per_tick_50ms_one_core": ships_50ms,
         "sea": { "scene": storm.name, "bands": sim.sea_bands().iter().map(|c| json!({ "index": c.index, "n": c.n }))
