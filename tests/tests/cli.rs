@@ -212,13 +212,17 @@ fn plan_json_states_each_role_and_four_scenes_plan_differently() {
         let mut signature = String::new();
         for role in ["server", "client"] {
             let features = v["features"][role].as_array().unwrap_or_else(|| panic!("{name}: no features.{role}"));
-            assert_eq!(features.len(), 9, "{name} {role}: {features:?}");
+            assert_eq!(features.len(), 10, "{name} {role}: {features:?}");
             for f in features {
                 assert!(f["name"].is_string() && f["enabled"].is_boolean() && f["reason"].is_string(), "{f}");
                 let c = &f["cost_saved"];
                 assert!(c["transforms"].is_u64() && (0.0..=1.0).contains(&c["relative"].as_f64().unwrap()), "{f}");
             }
             let bands = v[role]["bands"].as_array().unwrap();
+            // The fields a role reads: a server two packed transforms a band, a client four.
+            let (fields, per_band) = if role == "server" { ("displacement", 2) } else { ("all", 4) };
+            assert_eq!(v[role]["fields"], fields, "{name} {role}");
+            assert_eq!(v[role]["transforms_per_step"].as_u64(), Some(per_band * bands.len() as u64), "{name} {role}");
             for b in bands {
                 assert!(b["index"].as_u64().unwrap() < 4 && b["n"].as_u64().unwrap().is_power_of_two(), "{b}");
             }
@@ -275,7 +279,10 @@ fn server_counters_prove_that_disabled_work_does_not_run() {
         let updates = c["sea_updates"].as_u64().unwrap();
         assert!(updates >= 5, "{c}");
         assert_eq!(c["band_updates"].as_u64().unwrap(), bands * updates, "{c}");
-        assert_eq!(c["cascade_transforms"].as_u64().unwrap(), 4 * bands * updates, "{c}");
+        // A server computes the displacement fields only: two packed transforms a band.
+        assert_eq!(plan["fields"], "displacement", "{plan}");
+        assert_eq!(plan["transforms_per_tick"].as_u64().unwrap(), 2 * bands, "{plan}");
+        assert_eq!(c["cascade_transforms"].as_u64().unwrap(), 2 * bands * updates, "{c}");
         assert_eq!(c["buoyancy_fits"].as_u64().unwrap(), 2 * c["ticks"].as_u64().unwrap(), "{c}");
         assert_eq!((c["foam_passes"].as_u64(), c["ewave_steps"].as_u64()), (Some(0), Some(0)), "{c}");
     }
@@ -289,4 +296,33 @@ fn connection_caps_out_of_range_are_refused_naming_the_flag() {
         assert_eq!(out.status.code(), Some(2), "{flag} {value}: {err}");
         assert!(err.contains(&format!("{flag} {value}")), "{flag} {value}: {err}");
     }
+}
+
+#[test]
+fn bench_json_reports_every_throughput_figure() {
+    // A tiny budget: each figure still takes its few rounds (10,000 ships, a few ticks).
+    let out = util::run("swell-report", &["bench", "--json", "--budget-s", "0.2"]);
+    assert!(out.status.success(), "{}", util::stderr(&out));
+    let v: Value = serde_json::from_str(util::stdout(&out).trim()).unwrap();
+    let num = |k: &str| v[k].as_f64().unwrap_or_else(|| panic!("{k} is not a number: {v}"));
+    assert!(num("cores") >= 1.0 && num("threads") >= 1.0, "{v}");
+    for k in ["cascade_overhead_ratio_128", "cascade_overhead_ratio_256"] {
+        // The shape, not the speed: five rounds of a debug build on a loaded machine put a
+        // ratio anywhere near 1 (measured 0.54 to 1.43); a zero, a NaN or a wild value means a
+        // side measured nothing.
+        assert!((0.1..100.0).contains(&num(k)), "{k}: {v}");
+        assert_eq!(v["cascade"][&k[23..]]["transforms"], 16, "{k}: every field of four bands: {v}");
+    }
+    let pose = |s: &str| v["ship_pose_us"][s].as_f64().unwrap_or_else(|| panic!("ship_pose_us.{s}: {v}"));
+    assert!(pose("4") > 0.0 && pose("4") < pose("64"), "64 samples cost no more than 4: {v}");
+    assert!(pose("16").is_finite());
+    for k in ["one_thread", "all_threads"] {
+        let t = v["tick_ms_10k_ships"][k].as_f64().unwrap_or_else(|| panic!("tick_ms_10k_ships.{k}: {v}"));
+        assert!(t > 0.0 && t <= v["tick_ms_10k_ships_max"][k].as_f64().unwrap(), "{k}: {v}");
+    }
+    assert!(num("ships_per_tick_50ms_one_core") >= 0.0, "{v}");
+    assert_eq!(v["sea"]["fields"], "displacement", "the server's sea: {v}");
+    let bad = util::run("swell-report", &["bench", "--budget-s", "0"]);
+    assert_eq!(bad.status.code(), Some(2));
+    assert!(util::stderr(&bad).contains("--budget-s 0"), "{}", util::stderr(&bad));
 }
