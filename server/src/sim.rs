@@ -60,7 +60,7 @@ pub const MAX_SIGNIFICANT_HEIGHT_M: f64 = swell_shared::net::validate::MAX_ABS_S
 fn check_heights(sea: &SeaState) -> anyhow::Result<()> {
     let variance: f64 = sea.cascades().iter().map(|c| c.variance_expected()).sum();
     let hs = 4.0 * variance.sqrt();
-    if !(hs <= MAX_SIGNIFICANT_HEIGHT_M) {
+    if hs.is_nan() || hs > MAX_SIGNIFICANT_HEIGHT_M {
         anyhow::bail!(
             "world.spectra: the sea's significant wave height would be {hs:.1} m, over the \
              {MAX_SIGNIFICANT_HEIGHT_M} m a server simulates (lower the amplitude or the wind)"
