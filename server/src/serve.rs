@@ -17,7 +17,7 @@ use tracing::{info, warn};
 
 use crate::clock::ServerClock;
 use crate::connection::{self, ClientHandle, ToDriver};
-use crate::core::{Admission, ClientId, Config, Input, Output, Server};
+use crate::core::{Admission, ClientId, Config, Input, Output, Replication, Server};
 use crate::grid::GridShell;
 use crate::health::Health;
 use crate::signal::SigTerm;
@@ -80,6 +80,7 @@ pub async fn serve_with(opts: ServerOptions, extras: Extras) -> anyhow::Result<(
                 secret: random_secret(),
                 limits: opts.limits,
                 on_disconnect: opts.scene.server.on_disconnect,
+                replication: Replication::of(&opts.scene.server),
                 cell: None,
             };
             (clock, Server::new(config, sim, world_toml, clock.now()), None)
@@ -93,6 +94,7 @@ pub async fn serve_with(opts: ServerOptions, extras: Extras) -> anyhow::Result<(
                 secret: random_secret(),
                 limits: opts.limits,
                 on_disconnect: opts.scene.server.on_disconnect,
+                replication: Replication::of(&opts.scene.server),
                 cell: Some(g.core_config()),
             };
             let (core, shell) =

@@ -7,7 +7,7 @@ use std::net::{IpAddr, Ipv4Addr, SocketAddr};
 
 use swell_server::core::limits::{ABUSE_LIMIT, SHOT_RATE};
 use swell_server::core::players::{MAX_KEPT_PER_ADDRESS, MIN_PLAY_US, WELCOME_SHIPS};
-use swell_server::core::{Admission, ClientId, Config, Input, Limits, Output, Server};
+use swell_server::core::{Admission, ClientId, Config, Input, Limits, Output, Replication, Server};
 use swell_server::sim::Simulation;
 use swell_shared::net::codec;
 use swell_shared::net::protocol::{
@@ -51,6 +51,7 @@ impl Rig {
             secret: [7; 32],
             limits,
             on_disconnect,
+            replication: Replication::of(&scene.server),
             cell: None,
         };
         let core = Server::new(config, sim, "[world]\n".into(), now);

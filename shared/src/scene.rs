@@ -24,6 +24,8 @@
 //! explosions = true      # the scene has cannon fire or other explosion events
 //! [server]               # optional: how a server treats its players
 //! on_disconnect = { keep_for_s = 60.0 }   # default; or "remove"
+//! view_radius_m = 2000.0                  # default: a player is sent the ships this near
+//! snapshot_budget_bytes_per_s = 16000     # default: snapshot bytes per player per second
 //! ```
 //!
 //! Unknown keys are errors. Every invalid value gives a [`SceneError`] that names the field
@@ -93,13 +95,49 @@ impl Default for OnDisconnect {
 }
 
 /// How a server treats its players (the `[server]` table).
-#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ServerRules {
     /// What becomes of a ship whose player is gone (scene ships, which no player ever
     /// steered, stay).
     #[serde(default)]
     pub on_disconnect: OnDisconnect,
+    /// A player is sent every ship within this distance of its own, m (interest
+    /// management; default [`DEFAULT_VIEW_RADIUS_M`]).
+    #[serde(default = "default_view_radius_m")]
+    pub view_radius_m: f64,
+    /// Snapshot bytes a player is sent per second at most (default
+    /// [`DEFAULT_SNAPSHOT_BUDGET_BYTES_PER_S`]); each tick's share is also capped by the
+    /// connection's datagram size.
+    #[serde(default = "default_snapshot_budget")]
+    pub snapshot_budget_bytes_per_s: u32,
+}
+
+/// The default view radius, m.
+pub const DEFAULT_VIEW_RADIUS_M: f64 = 2_000.0;
+/// The default snapshot budget, bytes per player per second.
+pub const DEFAULT_SNAPSHOT_BUDGET_BYTES_PER_S: u32 = 16_000;
+/// The view radius's valid range, m.
+pub const VIEW_RADIUS_RANGE_M: (f64, f64) = (10.0, 100_000.0);
+/// The snapshot budget's valid range, bytes per second.
+pub const SNAPSHOT_BUDGET_RANGE: (u32, u32) = (4_000, 100_000_000);
+
+fn default_view_radius_m() -> f64 {
+    DEFAULT_VIEW_RADIUS_M
+}
+
+fn default_snapshot_budget() -> u32 {
+    DEFAULT_SNAPSHOT_BUDGET_BYTES_PER_S
+}
+
+impl Default for ServerRules {
+    fn default() -> Self {
+        ServerRules {
+            on_disconnect: OnDisconnect::default(),
+            view_radius_m: DEFAULT_VIEW_RADIUS_M,
+            snapshot_budget_bytes_per_s: DEFAULT_SNAPSHOT_BUDGET_BYTES_PER_S,
+        }
+    }
 }
 
 /// Most ship classes a scene may define.
@@ -242,6 +280,16 @@ fn validate_rules(r: &ServerRules) -> Result<(), FieldError> {
         let ok = s.is_finite() && (0.0..=86_400.0).contains(&s);
         check(ok, "server.on_disconnect.keep_for_s", s, "must be a time from 0 to 86400 s")?;
     }
+    let ((lo, hi), v) = (VIEW_RADIUS_RANGE_M, r.view_radius_m);
+    check(
+        v.is_finite() && (lo..=hi).contains(&v),
+        "server.view_radius_m",
+        v,
+        "must be a distance from 10 m to 100 km",
+    )?;
+    let ((lo, hi), b) = (SNAPSHOT_BUDGET_RANGE, r.snapshot_budget_bytes_per_s);
+    let reason = "must be from 4000 to 100000000 bytes per second";
+    check((lo..=hi).contains(&b), "server.snapshot_budget_bytes_per_s", f64::from(b), reason)?;
     Ok(())
 }
 
@@ -434,6 +482,23 @@ fetch_m = 1e5
         assert_eq!(e.field(), Some("server.on_disconnect.keep_for_s"), "{e}");
         let e = invalid(&format!("{GOOD}\n[server]\non_disconnect = \"vanish\"\n"));
         assert!(e.to_string().contains("vanish"), "{e}");
+        assert_eq!(remove.server.view_radius_m, DEFAULT_VIEW_RADIUS_M);
+        assert_eq!(remove.server.snapshot_budget_bytes_per_s, DEFAULT_SNAPSHOT_BUDGET_BYTES_PER_S);
+        let set = parse(&format!("{GOOD}\n[server]\nview_radius_m = 500.0\nsnapshot_budget_bytes_per_s = 8000\n"), "t");
+        let set = set.unwrap().server;
+        assert_eq!((set.view_radius_m, set.snapshot_budget_bytes_per_s), (500.0, 8000));
+        for (text, field, value) in [
+            ("view_radius_m = -1.0", "server.view_radius_m", "-1"),
+            ("view_radius_m = nan", "server.view_radius_m", "NaN"),
+            ("view_radius_m = 1e9", "server.view_radius_m", "1000000000"),
+            ("snapshot_budget_bytes_per_s = 10", "server.snapshot_budget_bytes_per_s", "10"),
+        ] {
+            let e = invalid(&format!("{GOOD}\n[server]\n{text}\n"));
+            assert_eq!(e.field(), Some(field), "{e}");
+            assert!(e.to_string().contains(&format!("{field} = {value}:")), "{e}");
+        }
+        let e = invalid(&format!("{GOOD}\n[server]\nsnapshot_budget_bytes_per_s = -5\n"));
+        assert!(e.to_string().contains("snapshot_budget_bytes_per_s"), "{e}");
     }
 
     #[test]

@@ -18,7 +18,7 @@
 //! 2. advance the simulation;
 //! 3. resolve shots and world edits;
 //! 4. handoffs (the grid's transfer protocol: [`transfer`]);
-//! 5. snapshots;
+//! 5. snapshots: each client's ships in view within its byte budget ([`interest`]);
 //! 6. persistence (one batch of everything this tick decided).
 //!
 //! Between ticks the core only queues inputs, answers clock pings, and runs the transfer
@@ -27,6 +27,7 @@
 //! several cells and clients in virtual time.
 
 pub mod ids;
+pub mod interest;
 pub mod limits;
 pub mod link_message;
 pub mod persist;
@@ -49,6 +50,7 @@ use swell_shared::scene::{OnDisconnect, Scene};
 use swell_shared::WorldTime;
 
 pub use self::ids::{BatchId, ClientId, Lease, TransferId};
+pub use self::interest::Replication;
 pub use self::limits::{Admission, Limits};
 pub use self::link_message::LinkMessage;
 pub use self::persist::{Batch, Incoming, Meta, Outcome, OutgoingLog, ShipStatus, StoreOp, StoredShip, StoredState};
@@ -220,6 +222,8 @@ pub struct Config {
     pub limits: Limits,
     /// The scene's rule for a ship whose player is gone.
     pub on_disconnect: OnDisconnect,
+    /// What each client is sent: its view radius and its snapshot budget.
+    pub replication: Replication,
     /// Run as one cell of a grid.
     pub cell: Option<CellConfig>,
 }

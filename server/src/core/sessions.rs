@@ -16,6 +16,7 @@ use swell_shared::WorldTime;
 use tracing::warn;
 
 use super::ids::{ClientId, Lease};
+use super::interest::Interest;
 use super::limits::{Abuse, Admission, Bucket, Limits, LogGate, EDIT_RATE, INPUT_RATE, PING_RATE, SHOT_RATE};
 use super::tokens::Tokens;
 use super::Output;
@@ -58,6 +59,8 @@ pub(super) struct Session {
     abuse: Abuse,
     /// Since when its stream has not been read.
     blocked_since: Option<WorldTime>,
+    /// What it was sent of the ships in its view.
+    pub interest: Interest,
 }
 
 impl Session {
@@ -77,6 +80,7 @@ impl Session {
             edits: Bucket::new(EDIT_RATE, now),
             abuse: Abuse::new(now),
             blocked_since: None,
+            interest: Interest::default(),
         }
     }
 

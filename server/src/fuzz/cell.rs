@@ -147,6 +147,7 @@ fn config(cell: Option<CellConfig>) -> Config {
         secret: [7; 32],
         limits: crate::core::Limits::default(),
         on_disconnect: Default::default(),
+        replication: Default::default(),
         cell,
     }
 }

@@ -264,6 +264,7 @@ impl Net {
             secret,
             limits: Limits::default(),
             on_disconnect: self.scene.server.on_disconnect,
+            replication: swell_server::core::Replication::of(&self.scene.server),
             cell: Some(CellConfig { grid: self.grid.clone(), cell: self.nodes[i].id, save_interval_us: 200_000 }),
         }
     }

@@ -1,0 +1,384 @@
+//! What each client is sent at phase 5: the ships in its view, within its byte budget, the
+//! most needed first, and none of them stale for longer than a stated bound.
+//!
+//! **Interest.** A client is sent the ships within the scene's `view_radius_m` of its own
+//! ship. The tick builds one [`SpatialIndex`] (a uniform grid of cells one view radius on a
+//! side, as one sorted array) over every ship; a client's query visits the at most 3 x 3 cells
+//! around its ship, so its cost is proportional to the ships near it, not to the world.
+//!
+//! **Budget.** Each tick a client gets at most [`Replication::tick_budget`] bytes: the
+//! scene's `snapshot_budget_bytes_per_s` times the tick, capped by its datagram size. Its
+//! own ship always goes first. Half of what is left goes to the ships updated longest ago
+//! (a round robin, which makes the staleness bound below hold), the other half by a
+//! priority accumulator (Fiedler, "State synchronization"): every tick each ship in view
+//! adds its weight, [`weight`], to its priority (more for ships that are near, fast, or far
+//! from where the client last saw them dead-reckoned, and a lump for a ship that just came
+//! into view); the highest priorities are sent, and a ship sent starts again from zero.
+//!
+//! **Staleness bound.** Let `n` be the ships in a client's view (its own excluded) and
+//! `m` = [`round_robin_ships`]`(budget)` (at least that many go by age each tick). A ship
+//! that stays in view is sent again at most [`staleness_bound_ticks`]`(n, budget)` =
+//! `ceil(n / m)` ticks after it was last sent, and a ship that comes into view is sent
+//! at most that many ticks after the tick it came into view. Proof: order ships by
+//! (tick last sent, id), a ship new to the view ranking just after those sent at the tick it
+//! appeared. Once ship `i` is sent, no ship becomes older than it (a ship sent gets the
+//! newest rank; a newcomer ranks after it), at most `n - 1` are older, and every tick that
+//! does not send `i` sends `m` of those older ones, which then rank after `i`. So `i` is among
+//! the `m` oldest after at most `ceil(n / m)` ticks. `server/tests/interest.rs` measures it.
+
+use std::collections::HashMap;
+
+use swell_shared::net::protocol::ShipState;
+use swell_shared::scene::ServerRules;
+
+/// A client's interest settings (the scene's `[server]` table).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Replication {
+    /// Ships within this distance of a client's own ship are sent to it, m.
+    pub view_radius_m: f64,
+    /// Snapshot bytes a client is sent per second at most.
+    pub budget_bytes_per_s: u32,
+}
+
+impl Default for Replication {
+    fn default() -> Self {
+        Replication::of(&ServerRules::default())
+    }
+}
+
+impl Replication {
+    /// The settings of a validated scene's `[server]` table.
+    pub fn of(rules: &ServerRules) -> Replication {
+        Replication { view_radius_m: rules.view_radius_m, budget_bytes_per_s: rules.snapshot_budget_bytes_per_s }
+    }
+
+    /// The bytes one tick's snapshot to a client may take: the budget's share of a tick of
+    /// `tick_us`, at most the client's `max_datagram`.
+    pub fn tick_budget(&self, tick_us: i64, max_datagram: usize) -> usize {
+        let share = f64::from(self.budget_bytes_per_s) * tick_us.max(1) as f64 * 1e-6;
+        (share.floor() as usize).min(max_datagram)
+    }
+}
+
+/// The most bytes one [`ShipState`] takes on the wire (bincode, varint id).
+pub const SHIP_BYTES_MAX: usize = 61;
+/// The most bytes a snapshot's frame takes around its ships: the message tag, the tick and
+/// the time (varints, 9 bytes at most each) and a ship count of up to 65,535.
+pub const HEADER_BYTES_MAX: usize = 1 + 9 + 9 + 3;
+
+/// The bytes `s` takes on the wire (the codec's varint for its id and fixed floats).
+pub fn ship_bytes(s: &ShipState) -> usize {
+    let id = match s.id {
+        0..=250 => 1,
+        251..=65_535 => 3,
+        _ => 5,
+    };
+    id + 3 * 8 + 3 * 4 + 3 * 4 + 8
+}
+
+/// The bytes a snapshot's frame takes around `ships` ships.
+fn header_bytes(tick: u64, time_us: i64, ships: usize) -> usize {
+    let varint = |v: u64| match v {
+        0..=250 => 1,
+        251..=65_535 => 3,
+        65_536..=0xffff_ffff => 5,
+        _ => 9,
+    };
+    let zigzag = ((time_us << 1) ^ (time_us >> 63)) as u64;
+    1 + varint(tick) + varint(zigzag) + varint(ships as u64)
+}
+
+/// Ships that go by age (oldest first) every tick with a tick budget of `budget` bytes.
+pub fn round_robin_ships(budget: usize) -> usize {
+    budget.saturating_sub(HEADER_BYTES_MAX + SHIP_BYTES_MAX) / 2 / SHIP_BYTES_MAX
+}
+
+/// The most ticks between two updates of a ship in a view of `in_view` ships (the client's
+/// own excluded) at a tick budget of `budget` bytes; `None` if the budget sends no ship by
+/// age (under 205 bytes a tick).
+pub fn staleness_bound_ticks(in_view: usize, budget: usize) -> Option<u64> {
+    let m = round_robin_ships(budget);
+    (m > 0).then(|| in_view.max(1).div_ceil(m) as u64)
+}
+
+/// The ships of one tick by grid cell: indices into the tick's ship list, sorted by
+/// (row, column), so a cell's ships are one run of the array.
+#[derive(Debug, Default)]
+pub struct SpatialIndex {
+    cell_m: f64,
+    /// (row, column, index).
+    keys: Vec<(i64, i64, u32)>,
+}
+
+impl SpatialIndex {
+    /// The index of `positions` in cells `cell_m` on a side. A position that is not finite
+    /// lands in some cell but is never within a distance of anything.
+    pub fn build(cell_m: f64, positions: impl Iterator<Item = [f64; 2]>) -> SpatialIndex {
+        let cell_m = if cell_m.is_finite() && cell_m > 0.0 { cell_m } else { 1.0 };
+        let mut keys: Vec<(i64, i64, u32)> = positions
+            .enumerate()
+            .map(|(i, p)| {
+                let (r, c) = Self::cell(cell_m, p);
+                (r, c, i as u32)
+            })
+            .collect();
+        keys.sort_unstable();
+        SpatialIndex { cell_m, keys }
+    }
+
+    fn cell(cell_m: f64, p: [f64; 2]) -> (i64, i64) {
+        // `as` saturates, and NaN goes to 0: every position has a cell.
+        ((p[1] / cell_m).floor() as i64, (p[0] / cell_m).floor() as i64)
+    }
+
+    /// Calls `visit(index)` for every ship whose cell touches the square of half side `r`
+    /// around `centre`: a superset of the ships within `r` (the caller tests the distance).
+    pub fn near(&self, centre: [f64; 2], r: f64, mut visit: impl FnMut(usize)) {
+        let (r0, c0) = Self::cell(self.cell_m, [centre[0] - r, centre[1] - r]);
+        let (r1, c1) = Self::cell(self.cell_m, [centre[0] + r, centre[1] + r]);
+        // A radius of one cell spans three rows; a larger one than the index was built for
+        // still works, just with more rows.
+        for row in r0..=r1.min(r0.saturating_add(64)) {
+            let lo = self.keys.partition_point(|k| (k.0, k.1) < (row, c0));
+            let hi = self.keys.partition_point(|k| (k.0, k.1) <= (row, c1));
+            for k in &self.keys[lo..hi.max(lo)] {
+                visit(k.2 as usize);
+            }
+        }
+    }
+}
+
+/// What a client last had of one ship in its view.
+#[derive(Debug, Clone, Copy)]
+struct Track {
+    /// Accumulated priority.
+    priority: f64,
+    /// Age rank: `2 k` when last sent at tick `k`, `2 k + 1` when it came into view at `k`
+    /// unsent.
+    rank: i64,
+    /// The tick it was last in view.
+    seen: i64,
+    /// The state last sent and its time, for the dead-reckoning error.
+    sent: Option<(ShipState, i64)>,
+}
+
+/// A lump of priority for a ship that came into view: sent within a tick or two.
+pub const PRIORITY_NEW: f64 = 1_000.0;
+
+/// The priority a ship in view gains in one tick: 1, plus up to 4 for nearness, up to 2 for
+/// speed (full at 8 m/s), up to 8 for how far the client's dead reckoning of what it was last
+/// sent has drifted (full at 2 m, counting a heading change at 10 m a radian).
+pub fn weight(distance_m: f64, view_radius_m: f64, speed_mps: f64, drift_m: f64) -> f64 {
+    let unit = |x: f64| if x.is_finite() { x.clamp(0.0, 1.0) } else { 1.0 };
+    1.0 + 4.0 * unit(1.0 - distance_m / view_radius_m) + 2.0 * unit(speed_mps / 8.0) + 8.0 * unit(drift_m / 2.0)
+}
+
+/// How far `now` is from `sent` dead-reckoned to `now_us` along its velocity, m.
+fn drift(sent: &(ShipState, i64), now: &ShipState, now_us: i64) -> f64 {
+    let (s, t) = sent;
+    let dt = (now_us - t) as f64 * 1e-6;
+    let dx = s.position[0] + f64::from(s.velocity[0]) * dt - now.position[0];
+    let dy = s.position[1] + f64::from(s.velocity[1]) * dt - now.position[1];
+    let dh = (f64::from(now.heading) - f64::from(s.heading) + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU)
+        - std::f64::consts::PI;
+    (dx * dx + dy * dy).sqrt() + 10.0 * dh.abs()
+}
+
+/// One client's view: what it was sent of every ship in view.
+#[derive(Debug, Default)]
+pub struct Interest {
+    tracks: HashMap<u32, Track>,
+    /// Ships in view at the last tick (its own excluded).
+    pub in_view: usize,
+    /// The largest gap between two updates of a ship in view so far, ticks.
+    pub staleness_max_ticks: i64,
+}
+
+/// A tick's ships, indexed, for every client's choice.
+#[derive(Debug)]
+pub struct Frame<'a> {
+    /// The tick's index.
+    pub k: i64,
+    /// The tick's snapshot number and world time.
+    pub tick: u64,
+    /// World time of the tick, µs.
+    pub time_us: i64,
+    /// The ships stepped to this tick.
+    pub ships: &'a [ShipState],
+    /// Their index.
+    pub index: SpatialIndex,
+}
+
+impl<'a> Frame<'a> {
+    /// The frame of `ships` for views of radius `view_radius_m`.
+    pub fn new(k: i64, tick: u64, time_us: i64, ships: &'a [ShipState], view_radius_m: f64) -> Frame<'a> {
+        let index = SpatialIndex::build(view_radius_m, ships.iter().map(|s| [s.position[0], s.position[1]]));
+        Frame { k, tick, time_us, ships, index }
+    }
+}
+
+impl Interest {
+    /// The ships to send this tick to a client whose ship is `own` (if it is in the frame),
+    /// within `budget` bytes: its own first, then by age, then by priority.
+    pub fn choose(
+        &mut self,
+        frame: &Frame,
+        own: Option<u32>,
+        centre: [f64; 2],
+        r: f64,
+        budget: usize,
+    ) -> Vec<ShipState> {
+        let mut in_view: Vec<(usize, f64)> = Vec::new();
+        let r2 = r * r;
+        frame.index.near(centre, r, |i| {
+            let s = &frame.ships[i];
+            let d2 = (s.position[0] - centre[0]).powi(2) + (s.position[1] - centre[1]).powi(2);
+            if d2 <= r2 && Some(s.id) != own {
+                in_view.push((i, d2.sqrt()));
+            }
+        });
+        self.in_view = in_view.len();
+        for &(i, d) in &in_view {
+            let s = &frame.ships[i];
+            let t = self.tracks.entry(s.id).or_insert(Track {
+                priority: PRIORITY_NEW,
+                rank: 2 * frame.k + 1,
+                seen: frame.k,
+                sent: None,
+            });
+            if t.seen < frame.k - 1 {
+                // Out of view for a while and back: new to the view again.
+                *t = Track { priority: PRIORITY_NEW, rank: 2 * frame.k + 1, seen: frame.k, sent: None };
+            }
+            t.seen = frame.k;
+            let speed = f64::from(s.velocity[0]).hypot(f64::from(s.velocity[1]));
+            let drift = t.sent.as_ref().map_or(0.0, |sent| drift(sent, s, frame.time_us));
+            t.priority += weight(d, r, speed, drift);
+        }
+        let k = frame.k;
+        self.tracks.retain(|_, t| t.seen == k);
+
+        let mut out: Vec<ShipState> = Vec::new();
+        let mut used = HEADER_BYTES_MAX;
+        if let Some(s) = own.and_then(|id| frame.ships.iter().find(|s| s.id == id)) {
+            if used + ship_bytes(s) <= budget {
+                used += ship_bytes(s);
+                out.push(*s);
+            }
+        }
+        // By age: the round robin's share (at least `round_robin_ships(budget)` ships).
+        let rr_bytes = round_robin_ships(budget) * SHIP_BYTES_MAX;
+        let mut rr_used = 0;
+        let rank = |i: usize| (self.tracks[&frame.ships[i].id].rank, frame.ships[i].id);
+        in_view.sort_unstable_by_key(|&(i, _)| rank(i));
+        let mut rest = Vec::with_capacity(in_view.len());
+        for &(i, _) in &in_view {
+            let b = ship_bytes(&frame.ships[i]);
+            if rr_used + b <= rr_bytes && used + b <= budget {
+                (used, rr_used) = (used + b, rr_used + b);
+                out.push(frame.ships[i]);
+            } else {
+                rest.push(i);
+            }
+        }
+        // By priority: the rest of the budget.
+        let priority = |i: usize| self.tracks[&frame.ships[i].id].priority;
+        rest.sort_unstable_by(|&a, &b| {
+            priority(b).total_cmp(&priority(a)).then(frame.ships[a].id.cmp(&frame.ships[b].id))
+        });
+        for i in rest {
+            let b = ship_bytes(&frame.ships[i]);
+            if used + b <= budget {
+                used += b;
+                out.push(frame.ships[i]);
+            }
+        }
+        debug_assert!(header_bytes(frame.tick, frame.time_us, out.len()) <= HEADER_BYTES_MAX);
+        for s in &out {
+            if let Some(t) = self.tracks.get_mut(&s.id) {
+                if t.rank % 2 == 0 {
+                    self.staleness_max_ticks = self.staleness_max_ticks.max(k - t.rank / 2);
+                }
+                *t = Track { priority: 0.0, rank: 2 * k, seen: k, sent: Some((*s, frame.time_us)) };
+            }
+        }
+        out
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use swell_shared::net::codec;
+    use swell_shared::net::protocol::{ServerMessage, Snapshot};
+
+    fn ship(id: u32, x: f64, y: f64) -> ShipState {
+        ShipState {
+            id,
+            position: [x, y, 0.25],
+            velocity: [1.0, 0.0, 0.0],
+            heading: 0.5,
+            pitch: 0.01,
+            roll: -0.02,
+            sea_height_m: 0.3,
+        }
+    }
+
+    #[test]
+    fn sizes_are_the_codecs() {
+        for id in [0, 250, 251, 65_535, 65_536, u32::MAX] {
+            let s = ship(id, 1.0, 2.0);
+            assert_eq!(ship_bytes(&s), codec::encode(&s).unwrap().len(), "id {id}");
+            assert!(ship_bytes(&s) <= SHIP_BYTES_MAX);
+        }
+        for (tick, time_us, n) in [(0, 0, 0), (7, -5, 3), (u64::MAX, i64::MIN, 300), (1 << 40, i64::MAX, 1_000)] {
+            let ships: Vec<ShipState> = (0..n).map(|i| ship(i as u32, 0.0, 0.0)).collect();
+            let body: usize = ships.iter().map(ship_bytes).sum();
+            let msg = ServerMessage::Snapshot(Snapshot { tick, server_time_us: time_us, ships });
+            let len = codec::encode(&msg).unwrap().len();
+            assert_eq!(header_bytes(tick, time_us, n) + body, len, "tick {tick} time {time_us} ships {n}");
+            assert!(header_bytes(tick, time_us, n) <= HEADER_BYTES_MAX);
+        }
+        assert_eq!(header_bytes(u64::MAX, i64::MIN, 65_535), HEADER_BYTES_MAX);
+    }
+
+    #[test]
+    fn the_index_finds_exactly_what_a_scan_finds() {
+        let mut x = 12_345u64;
+        let mut rnd = || {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            (x % 20_000) as f64 - 10_000.0
+        };
+        let mut ps: Vec<[f64; 2]> = (0..3_000).map(|_| [rnd(), rnd()]).collect();
+        ps.push([f64::NAN, 0.0]);
+        ps.push([f64::INFINITY, 1e300]);
+        let index = SpatialIndex::build(700.0, ps.iter().copied());
+        for c in 0..50 {
+            let centre = [rnd(), rnd()];
+            let r = if c % 2 == 0 { 700.0 } else { 1_900.0 };
+            let within = |p: &[f64; 2]| (p[0] - centre[0]).powi(2) + (p[1] - centre[1]).powi(2) <= r * r;
+            let mut found = Vec::new();
+            index.near(centre, r, |i| found.push(i));
+            let mut got: Vec<usize> = found.into_iter().filter(|&i| within(&ps[i])).collect();
+            got.sort_unstable();
+            let want: Vec<usize> = (0..ps.len()).filter(|&i| within(&ps[i])).collect();
+            assert_eq!(got, want, "centre {centre:?} radius {r}");
+        }
+        let mut any = false;
+        index.near([f64::NAN, 0.0], 700.0, |_| any = true);
+        let _ = any; // visits something or not; the caller's distance test excludes it
+    }
+
+    #[test]
+    fn the_budget_is_the_share_of_a_tick_capped_by_the_datagram() {
+        let r = Replication { view_radius_m: 2_000.0, budget_bytes_per_s: 16_000 };
+        assert_eq!(r.tick_budget(100_000, 1_200), 1_200);
+        assert_eq!(r.tick_budget(50_000, 1_200), 800);
+        assert_eq!(round_robin_ships(1_200), 9); // (1200 - 22 - 61) / 2 / 61
+        assert_eq!(staleness_bound_ticks(100, 1_200), Some(12));
+        assert_eq!(staleness_bound_ticks(100, 204), None);
+        assert!(staleness_bound_ticks(100, 205).is_some());
+    }
+}
