@@ -5,10 +5,12 @@
 //! synchronisation and snapshot interpolation. Pure: no sockets, clocks,
 //! threads or global randomness; time is always an argument (`i64` us).
 
+pub mod bits;
 pub mod clock;
 mod clock_fit;
 pub mod codec;
 pub mod interp;
+pub mod packed;
 pub mod protocol;
 pub mod snapshot_fit;
 pub mod validate;

@@ -1,0 +1,202 @@
+//! Bit packing: a writer of bit fields and exp-Golomb codes, and a bounded reader that never
+//! reads past its input and refuses a code longer than [`MAX_GAMMA_BITS`].
+
+/// The longest exp-Golomb prefix read (values up to 2^40).
+pub const MAX_GAMMA_BITS: u32 = 40;
+
+/// Why bits did not read.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
+pub enum BitError {
+    /// The input ended inside a field.
+    #[error("bits exhausted")]
+    Exhausted,
+    /// An exp-Golomb code with a prefix longer than [`MAX_GAMMA_BITS`].
+    #[error("exp-Golomb code longer than {MAX_GAMMA_BITS} bits")]
+    Overlong,
+}
+
+/// Writes bits most significant first.
+#[derive(Debug, Default, Clone)]
+pub struct BitWriter {
+    bytes: Vec<u8>,
+    acc: u64,
+    n: u32,
+}
+
+impl BitWriter {
+    /// An empty writer.
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// The low `count` bits of `value` (`count` <= 64).
+    pub fn bits(&mut self, value: u64, count: u32) {
+        if count > 32 {
+            self.bits(value >> 32, count - 32);
+            return self.bits(value & 0xffff_ffff, 32);
+        }
+        if count == 0 {
+            return;
+        }
+        let v = value & ((1u64 << count) - 1);
+        self.acc = (self.acc << count) | v;
+        self.n += count;
+        while self.n >= 8 {
+            self.n -= 8;
+            self.bytes.push((self.acc >> self.n) as u8);
+        }
+        self.acc &= (1u64 << self.n) - 1;
+    }
+
+    /// One bit.
+    pub fn bit(&mut self, b: bool) {
+        self.bits(u64::from(b), 1);
+    }
+
+    /// `v` (< 2^40) as an exp-Golomb code: `2 floor(log2(v + 1)) + 1` bits.
+    pub fn gamma(&mut self, v: u64) {
+        let x = v.min((1u64 << MAX_GAMMA_BITS) - 2) + 1;
+        let len = 64 - x.leading_zeros();
+        self.bits(0, len - 1);
+        self.bits(x, len);
+    }
+
+    /// A signed value (zigzag, then [`BitWriter::gamma`]).
+    pub fn signed(&mut self, v: i64) {
+        self.gamma(((v << 1) ^ (v >> 63)) as u64);
+    }
+
+    /// Bits written so far.
+    pub fn bit_len(&self) -> usize {
+        self.bytes.len() * 8 + self.n as usize
+    }
+
+    /// The bytes, the last one padded with zeros.
+    pub fn finish(mut self) -> Vec<u8> {
+        if self.n > 0 {
+            self.bytes.push((self.acc << (8 - self.n)) as u8);
+        }
+        self.bytes
+    }
+}
+
+/// Reads what a [`BitWriter`] wrote.
+#[derive(Debug, Clone)]
+pub struct BitReader<'a> {
+    bytes: &'a [u8],
+    pos: usize,
+}
+
+impl<'a> BitReader<'a> {
+    /// A reader at the first bit of `bytes`.
+    pub fn new(bytes: &'a [u8]) -> Self {
+        Self { bytes, pos: 0 }
+    }
+
+    /// One bit.
+    pub fn bit(&mut self) -> Result<bool, BitError> {
+        let byte = *self.bytes.get(self.pos / 8).ok_or(BitError::Exhausted)?;
+        let b = (byte >> (7 - self.pos % 8)) & 1 == 1;
+        self.pos += 1;
+        Ok(b)
+    }
+
+    /// `count` (<= 64) bits.
+    pub fn bits(&mut self, count: u32) -> Result<u64, BitError> {
+        if self.remaining() < count as usize {
+            return Err(BitError::Exhausted);
+        }
+        let mut v = 0u64;
+        for _ in 0..count {
+            v = (v << 1) | u64::from(self.bit()?);
+        }
+        Ok(v)
+    }
+
+    /// An exp-Golomb code.
+    pub fn gamma(&mut self) -> Result<u64, BitError> {
+        let mut zeros = 0;
+        while !self.bit()? {
+            zeros += 1;
+            if zeros > MAX_GAMMA_BITS {
+                return Err(BitError::Overlong);
+            }
+        }
+        let rest = self.bits(zeros)?;
+        Ok(((1u64 << zeros) | rest) - 1)
+    }
+
+    /// A signed value.
+    pub fn signed(&mut self) -> Result<i64, BitError> {
+        let z = self.gamma()?;
+        Ok(((z >> 1) as i64) ^ -((z & 1) as i64))
+    }
+
+    /// Bits not read yet.
+    pub fn remaining(&self) -> usize {
+        (self.bytes.len() * 8).saturating_sub(self.pos)
+    }
+
+    /// Whether what is left is the zero padding of the last byte.
+    pub fn only_padding_left(&self) -> bool {
+        let left = self.remaining();
+        left < 8 && (left == 0 || self.bytes[self.bytes.len() - 1] & ((1u8 << left) - 1) == 0)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn fields_and_codes_round_trip() {
+        let mut w = BitWriter::new();
+        let values: Vec<i64> = vec![0, 1, -1, 2, -2, 1000, -65_536, 1 << 38, -(1 << 38)];
+        w.bits(0b101, 3);
+        for &v in &values {
+            w.signed(v);
+            w.gamma(v.unsigned_abs());
+            w.bits(v as u64, 64);
+            w.bit(v < 0);
+        }
+        let n = w.bit_len();
+        let bytes = w.finish();
+        assert_eq!(bytes.len(), n.div_ceil(8));
+        let mut r = BitReader::new(&bytes);
+        assert_eq!(r.bits(3).unwrap(), 0b101);
+        for &v in &values {
+            assert_eq!(r.signed().unwrap(), v);
+            assert_eq!(r.gamma().unwrap(), v.unsigned_abs());
+            assert_eq!(r.bits(64).unwrap(), v as u64);
+            assert_eq!(r.bit().unwrap(), v < 0);
+        }
+        assert!(r.only_padding_left());
+        assert_eq!(r.bits(8), Err(BitError::Exhausted));
+    }
+
+    #[test]
+    fn small_values_are_short() {
+        let len = |v: u64| {
+            let mut w = BitWriter::new();
+            w.gamma(v);
+            w.bit_len()
+        };
+        assert_eq!((len(0), len(1), len(2), len(6), len(7)), (1, 3, 3, 5, 7));
+    }
+
+    #[test]
+    fn hostile_input_is_an_error_not_a_panic() {
+        assert_eq!(BitReader::new(&[0; 8]).gamma(), Err(BitError::Overlong));
+        assert_eq!(BitReader::new(&[0]).gamma(), Err(BitError::Exhausted));
+        assert_eq!(BitReader::new(&[]).bit(), Err(BitError::Exhausted));
+        let mut x = 0x9e37_79b9_7f4a_7c15u64;
+        for _ in 0..2_000 {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            let bytes = x.to_le_bytes();
+            let mut r = BitReader::new(&bytes[..(x % 9) as usize]);
+            while r.signed().is_ok() {}
+        }
+    }
+}

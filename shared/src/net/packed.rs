@@ -1,0 +1,623 @@
+//! Quantised, delta-compressed sailing states against the last acknowledged baseline.
+//!
+//! A ship's replicated state is its sailing state and its orders, quantised
+//! ([`SailCode`]): position in 1/128 m steps (an error of at most 4 mm), heading in 2^16
+//! steps a turn (at most 4.8e-5 rad), speed in 1/256 m/s steps, helm in 1/127 and sail in
+//! 1/255. Heave, pitch and roll are not part of it: every process poses a ship from its own
+//! sea.
+//!
+//! **Baselines and acks.** A [`Sender`] (one per client, on the server) remembers what it
+//! sent at each of the last [`HISTORY_TICKS`] ticks; the client's [`Receiver`] decodes and
+//! answers with an [`Ack`] (the newest tick it decoded and a mask of the 32 before), which
+//! rides in its datagrams. On an ack the sender takes each ship's state in those ticks as
+//! that ship's baseline: a state the client provably holds. A forged ack (a tick never sent,
+//! or long gone) names no stored tick and changes nothing.
+//!
+//! **Prediction.** Against a baseline the sender does not send the state but its difference
+//! from the baseline advanced to this tick by the shared sailing model
+//! ([`crate::buoyancy::sailing::step`]) under the baseline's orders; the receiver runs the
+//! same prediction from the same quantised baseline, so the difference is exact. A ship
+//! that holds its orders costs its id gap, its baseline's age and one bit.
+//!
+//! **Bit layout** (most significant bit first, codes as in [`super::bits`]): the ship count
+//! (exp-Golomb), then per ship in increasing id order: the id gap from the previous ship
+//! (exp-Golomb); a mode bit. Mode 0, a full state: the position's 2048 m cell (signed
+//! exp-Golomb each axis) and the offset within it (18 bits each), heading (16), speed (16),
+//! helm (8), sail (8). Mode 1, a delta: the baseline's age in ticks less one (exp-Golomb);
+//! an orders bit (then helm and sail, 16 bits); a residual bit (then the four differences,
+//! signed exp-Golomb). The last byte is padded with zeros.
+//!
+//! Decoding never panics and never changes the receiver on an error: every field is bounded,
+//! a baseline it does not hold is [`PackedError::NoBaseline`], and bits left over are
+//! [`PackedError::Trailing`].
+
+use std::collections::{HashMap, VecDeque};
+use std::f64::consts::{PI, TAU};
+
+use super::bits::{BitError, BitReader, BitWriter};
+use crate::buoyancy::sailing::{self, SailParams, SailState, ShipInput};
+use crate::buoyancy::Wind;
+
+/// Position steps per metre.
+pub const POS_PER_M: f64 = 128.0;
+/// Heading steps per turn.
+pub const HEADING_STEPS: f64 = 65_536.0;
+/// Speed steps per m/s.
+pub const SPEED_PER_MPS: f64 = 256.0;
+/// Bits of a position's offset within its cell (a cell of 2^18 / 128 = 2048 m).
+pub const CELL_BITS: u32 = 18;
+/// Ticks a sender keeps what it sent, and a receiver keeps what it decoded (beyond each
+/// ship's newest state).
+pub const HISTORY_TICKS: u64 = 64;
+/// Most ships in one packed snapshot.
+pub const MAX_PACKED_SHIPS: u64 = 65_536;
+/// Largest |position| coded, m (the protocol's bound).
+pub const MAX_POSITION_M: f64 = super::validate::MAX_ABS_POSITION_M;
+
+/// A ship's sailing state and orders, quantised.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub struct SailCode {
+    /// x, 1/128 m steps.
+    pub x: i64,
+    /// y, 1/128 m steps.
+    pub y: i64,
+    /// Heading, 2^-16 turn steps from +x.
+    pub heading: u16,
+    /// Speed, 1/256 m/s steps.
+    pub speed: u16,
+    /// Helm, 1/127 steps.
+    pub helm: i8,
+    /// Sail, 1/255 steps.
+    pub sail: u8,
+}
+
+/// The shared sailing model a prediction runs.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Model {
+    /// Every ship's sailing performance.
+    pub params: SailParams,
+    /// The wind ships sail in.
+    pub wind: Wind,
+}
+
+impl SailCode {
+    /// The code of a sailing state under `input`; `None` if a value is not finite or out of
+    /// range (|position| over [`MAX_POSITION_M`], speed over 255 m/s).
+    pub fn quantise(s: &SailState, input: ShipInput) -> Option<SailCode> {
+        let ok = s.x.is_finite() && s.y.is_finite() && s.heading.is_finite() && s.speed.is_finite();
+        if !ok || s.x.abs() > MAX_POSITION_M || s.y.abs() > MAX_POSITION_M || !(0.0..=255.0).contains(&s.speed) {
+            return None;
+        }
+        let input = input.clamped();
+        Some(SailCode {
+            x: (s.x * POS_PER_M).round() as i64,
+            y: (s.y * POS_PER_M).round() as i64,
+            heading: ((s.heading / TAU * HEADING_STEPS).round() as i64).rem_euclid(65_536) as u16,
+            speed: (s.speed * SPEED_PER_MPS).round() as u16,
+            helm: (input.helm * 127.0).round() as i8,
+            sail: (input.sail * 255.0).round() as u8,
+        })
+    }
+
+    /// The sailing state it stands for.
+    pub fn state(&self) -> SailState {
+        let h = f64::from(self.heading) * TAU / HEADING_STEPS;
+        SailState {
+            x: self.x as f64 / POS_PER_M,
+            y: self.y as f64 / POS_PER_M,
+            heading: if h > PI { h - TAU } else { h },
+            speed: f64::from(self.speed) / SPEED_PER_MPS,
+        }
+    }
+
+    /// The orders it stands for.
+    pub fn input(&self) -> ShipInput {
+        ShipInput { helm: f64::from(self.helm) / 127.0, sail: f64::from(self.sail) / 255.0 }
+    }
+
+    /// This state sailed `dt_s` on with its orders, quantised: what both ends predict.
+    pub fn predict(&self, dt_s: f64, model: &Model) -> SailCode {
+        let mut s = self.state();
+        let wind_from = model.wind.dir + PI; // as `Ship::step` calls the sail model
+        sailing::step(&mut s, &model.params, self.input(), model.wind.speed, wind_from, dt_s);
+        let mut p = SailCode::quantise(&s, self.input()).unwrap_or(*self);
+        (p.helm, p.sail) = (self.helm, self.sail);
+        p
+    }
+}
+
+/// Which ticks a receiver decoded: the newest, and bit `i` of `mask` for tick `newest - 1 - i`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub struct Ack {
+    /// The newest tick decoded.
+    pub newest: u64,
+    /// The 32 ticks before it.
+    pub mask: u32,
+}
+
+/// Why a packed snapshot did not decode (the receiver is unchanged).
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum PackedError {
+    /// The bits ended early or a code was too long.
+    #[error("packed ships: {0}")]
+    Bits(#[from] BitError),
+    /// More ships than [`MAX_PACKED_SHIPS`].
+    #[error("packed ships: {0} ships, at most {MAX_PACKED_SHIPS}")]
+    TooMany(u64),
+    /// An id past `u32::MAX`.
+    #[error("packed ships: ship id {0} out of range")]
+    Id(u64),
+    /// A position out of range.
+    #[error("packed ships: ship {id}: position out of range")]
+    Position {
+        /// The ship.
+        id: u32,
+    },
+    /// A delta against a tick this receiver does not hold for the ship.
+    #[error("packed ships: ship {id}: no baseline at tick {tick}")]
+    NoBaseline {
+        /// The ship.
+        id: u32,
+        /// The baseline's tick.
+        tick: u64,
+    },
+    /// A tick already decoded.
+    #[error("packed ships: tick {0} already decoded")]
+    Duplicate(u64),
+    /// A tick older than every one the receiver holds.
+    #[error("packed ships: tick {0} is older than the history")]
+    Stale(u64),
+    /// Bits left after the last ship.
+    #[error("packed ships: {0} bits left over")]
+    Trailing(usize),
+}
+
+/// What a sender holds of a ship as the client's baseline.
+#[derive(Debug, Clone, Copy)]
+struct Base {
+    tick: u64,
+    time_us: i64,
+    code: SailCode,
+}
+
+/// What a sender sent at one tick: (tick, world time µs, ships).
+type Sent = (u64, i64, Vec<(u32, SailCode)>);
+
+/// Counts of what a sender sent.
+#[derive(Debug, Default, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+pub struct SenderCounts {
+    /// Ships sent whole.
+    pub full: u64,
+    /// Ships sent as deltas.
+    pub delta: u64,
+    /// Deltas whose prediction was exact (one bit of residual).
+    pub exact: u64,
+    /// Acked ticks taken.
+    pub acks: u64,
+    /// Acked ticks not sent (forged, or older than the history).
+    pub acks_unknown: u64,
+}
+
+/// The server's side of one client (see the module docs).
+#[derive(Debug, Default)]
+pub struct Sender {
+    /// What was sent at each recent tick, oldest first: (tick, time, ships).
+    history: VecDeque<Sent>,
+    /// Each ship's newest acknowledged state.
+    baselines: HashMap<u32, Base>,
+    /// The tick each ship was last sent.
+    last_sent: HashMap<u32, u64>,
+    /// What it sent.
+    pub counts: SenderCounts,
+}
+
+impl Sender {
+    /// A sender with nothing acknowledged.
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// The packed snapshot of `ships` (in increasing id order; others are skipped) at `tick`
+    /// and world time `time_us`.
+    pub fn encode(&mut self, tick: u64, time_us: i64, ships: &[(u32, SailCode)], model: &Model) -> Vec<u8> {
+        let mut w = BitWriter::new();
+        let mut sent = Vec::with_capacity(ships.len());
+        let mut prev: Option<u32> = None;
+        for &(id, code) in ships {
+            if prev.is_some_and(|p| id <= p) || sent.len() as u64 >= MAX_PACKED_SHIPS {
+                continue;
+            }
+            prev = Some(id);
+            sent.push((id, code));
+        }
+        w.gamma(sent.len() as u64);
+        let mut prev: Option<u32> = None;
+        for &(id, code) in &sent {
+            w.gamma(prev.map_or(u64::from(id), |p| u64::from(id - p - 1)));
+            prev = Some(id);
+            let base = self.baselines.get(&id).copied().filter(|b| {
+                b.tick < tick && (tick - b.tick <= HISTORY_TICKS || self.last_sent.get(&id) == Some(&b.tick))
+            });
+            match base {
+                None => {
+                    self.counts.full += 1;
+                    w.bit(false);
+                    for v in [code.x, code.y] {
+                        w.signed(v >> CELL_BITS);
+                        w.bits((v & ((1 << CELL_BITS) - 1)) as u64, CELL_BITS);
+                    }
+                    w.bits(u64::from(code.heading), 16);
+                    w.bits(u64::from(code.speed), 16);
+                    w.bits(u64::from(code.helm as u8), 8);
+                    w.bits(u64::from(code.sail), 8);
+                }
+                Some(b) => {
+                    self.counts.delta += 1;
+                    w.bit(true);
+                    w.gamma(tick - b.tick - 1);
+                    let p = b.code.predict((time_us - b.time_us) as f64 * 1e-6, model);
+                    let orders = (code.helm, code.sail) != (p.helm, p.sail);
+                    w.bit(orders);
+                    if orders {
+                        w.bits(u64::from(code.helm as u8), 8);
+                        w.bits(u64::from(code.sail), 8);
+                    }
+                    let r = residual(&code, &p);
+                    let exact = r == [0; 4];
+                    self.counts.exact += u64::from(exact);
+                    w.bit(!exact);
+                    if !exact {
+                        for v in r {
+                            w.signed(v);
+                        }
+                    }
+                }
+            }
+            self.last_sent.insert(id, tick);
+        }
+        self.history.push_back((tick, time_us, sent));
+        while self.history.len() as u64 > HISTORY_TICKS {
+            self.history.pop_front();
+        }
+        w.finish()
+    }
+
+    /// Takes the client's ack: each ship in the acknowledged ticks gets that state as its
+    /// baseline if it is newer than the one it has.
+    pub fn ack(&mut self, ack: Ack) {
+        let ticks = std::iter::once(ack.newest)
+            .chain((0..32).filter(|i| ack.mask & (1 << i) != 0).filter_map(|i| ack.newest.checked_sub(1 + i)));
+        for t in ticks {
+            let Some((_, time_us, ships)) = self.history.iter().find(|h| h.0 == t) else {
+                self.counts.acks_unknown += 1;
+                continue;
+            };
+            self.counts.acks += 1;
+            for &(id, code) in ships {
+                let newer = self.baselines.get(&id).is_none_or(|b| b.tick < t);
+                if newer {
+                    self.baselines.insert(id, Base { tick: t, time_us: *time_us, code });
+                }
+            }
+        }
+    }
+
+    /// Forgets a ship (out of the client's view, or gone): it is sent whole next time.
+    pub fn forget(&mut self, id: u32) {
+        self.baselines.remove(&id);
+        self.last_sent.remove(&id);
+    }
+}
+
+/// The differences of x, y, heading (the short way round) and speed.
+fn residual(code: &SailCode, p: &SailCode) -> [i64; 4] {
+    [
+        code.x - p.x,
+        code.y - p.y,
+        i64::from(code.heading.wrapping_sub(p.heading) as i16),
+        i64::from(code.speed) - i64::from(p.speed),
+    ]
+}
+
+/// The client's side (see the module docs).
+#[derive(Debug, Default, Clone, PartialEq)]
+pub struct Receiver {
+    /// Each ship's decoded states, oldest first: (tick, time, code).
+    codes: HashMap<u32, VecDeque<(u64, i64, SailCode)>>,
+    /// Ticks decoded (the newest [`HISTORY_TICKS`]).
+    decoded: VecDeque<u64>,
+}
+
+impl Receiver {
+    /// A receiver holding nothing.
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// Decodes a packed snapshot of `tick` at world time `time_us`: every ship's state, in id
+    /// order. On an error nothing changes.
+    pub fn decode(
+        &mut self,
+        tick: u64,
+        time_us: i64,
+        bytes: &[u8],
+        model: &Model,
+    ) -> Result<Vec<(u32, SailCode)>, PackedError> {
+        if self.decoded.contains(&tick) {
+            return Err(PackedError::Duplicate(tick));
+        }
+        if self.decoded.back().is_some_and(|&n| tick.saturating_add(HISTORY_TICKS) < n) {
+            return Err(PackedError::Stale(tick));
+        }
+        let mut r = BitReader::new(bytes);
+        let n = r.gamma()?;
+        if n > MAX_PACKED_SHIPS {
+            return Err(PackedError::TooMany(n));
+        }
+        let mut out = Vec::with_capacity(n as usize);
+        let mut prev: Option<u32> = None;
+        let max_q = (MAX_POSITION_M * POS_PER_M) as i64;
+        for _ in 0..n {
+            let gap = r.gamma()?;
+            let id = prev.map_or(gap, |p| u64::from(p) + 1 + gap);
+            let id = u32::try_from(id).map_err(|_| PackedError::Id(id))?;
+            prev = Some(id);
+            let code = if !r.bit()? {
+                let mut xy = [0i64; 2];
+                for v in &mut xy {
+                    let cell = r.signed()?;
+                    let off = r.bits(CELL_BITS)? as i64;
+                    *v = cell.checked_mul(1 << CELL_BITS).and_then(|c| c.checked_add(off)).unwrap_or(i64::MAX);
+                }
+                if xy.iter().any(|v| v.abs() > max_q) {
+                    return Err(PackedError::Position { id });
+                }
+                SailCode {
+                    x: xy[0],
+                    y: xy[1],
+                    heading: r.bits(16)? as u16,
+                    speed: r.bits(16)? as u16,
+                    helm: r.bits(8)? as u8 as i8,
+                    sail: r.bits(8)? as u8,
+                }
+            } else {
+                let age = r.gamma()?.saturating_add(1);
+                let at = tick.checked_sub(age).ok_or(PackedError::NoBaseline { id, tick: 0 })?;
+                let (_, t_base, base) = self
+                    .codes
+                    .get(&id)
+                    .and_then(|c| c.iter().find(|e| e.0 == at))
+                    .copied()
+                    .ok_or(PackedError::NoBaseline { id, tick: at })?;
+                let mut p = base.predict((time_us - t_base) as f64 * 1e-6, model);
+                if r.bit()? {
+                    (p.helm, p.sail) = (r.bits(8)? as u8 as i8, r.bits(8)? as u8);
+                }
+                if r.bit()? {
+                    let d: [i64; 4] = [r.signed()?, r.signed()?, r.signed()?, r.signed()?];
+                    p.x = p.x.checked_add(d[0]).unwrap_or(i64::MAX);
+                    p.y = p.y.checked_add(d[1]).unwrap_or(i64::MAX);
+                    p.heading = p.heading.wrapping_add(d[2] as u16);
+                    p.speed = u16::try_from(i64::from(p.speed) + d[3]).map_err(|_| PackedError::Position { id })?;
+                    if p.x.abs() > max_q || p.y.abs() > max_q {
+                        return Err(PackedError::Position { id });
+                    }
+                }
+                p
+            };
+            out.push((id, code));
+        }
+        if !r.only_padding_left() {
+            return Err(PackedError::Trailing(r.remaining()));
+        }
+        // Commit.
+        let newest = self.decoded.iter().copied().max().unwrap_or(0).max(tick);
+        for &(id, code) in &out {
+            let c = self.codes.entry(id).or_default();
+            let at = c.partition_point(|e| e.0 < tick);
+            c.insert(at, (tick, time_us, code));
+        }
+        self.decoded.push_back(tick);
+        self.decoded.make_contiguous().sort_unstable();
+        while self.decoded.len() as u64 > HISTORY_TICKS {
+            self.decoded.pop_front();
+        }
+        // Keep each ship's states of the last HISTORY_TICKS ticks, and always its newest.
+        for c in self.codes.values_mut() {
+            while c.len() > 1 && c[0].0 + HISTORY_TICKS < newest {
+                c.pop_front();
+            }
+        }
+        Ok(out)
+    }
+
+    /// The ack to send: the newest tick decoded and the 32 before it.
+    pub fn ack(&self) -> Option<Ack> {
+        let newest = *self.decoded.back()?;
+        let mask = self
+            .decoded
+            .iter()
+            .filter(|&&t| t < newest && newest - t <= 32)
+            .fold(0u32, |m, &t| m | 1 << (newest - t - 1));
+        Some(Ack { newest, mask })
+    }
+
+    /// Forgets a ship that left the world.
+    pub fn forget(&mut self, id: u32) {
+        self.codes.remove(&id);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn model() -> Model {
+        Model { params: SailParams::default(), wind: Wind { speed: 9.0, dir: 0.4 } }
+    }
+
+    struct Rng(u64);
+    impl Rng {
+        fn next(&mut self) -> u64 {
+            self.0 ^= self.0 << 13;
+            self.0 ^= self.0 >> 7;
+            self.0 ^= self.0 << 17;
+            self.0
+        }
+        fn unit(&mut self) -> f64 {
+            (self.next() >> 11) as f64 / (1u64 << 53) as f64
+        }
+    }
+
+    /// `n` ships sailing on the shared model at 10 Hz, some changing orders now and then.
+    struct Fleet {
+        ships: Vec<(u32, SailState, ShipInput)>,
+        rng: Rng,
+    }
+
+    impl Fleet {
+        fn new(n: u32) -> Fleet {
+            let mut rng = Rng(0x2545_f491_4f6c_dd1d);
+            let ships = (0..n)
+                .map(|i| {
+                    let s = SailState {
+                        x: rng.unit() * 4_000.0 - 2_000.0,
+                        y: rng.unit() * 4_000.0 - 2_000.0,
+                        heading: rng.unit() * 6.0 - 3.0,
+                        speed: rng.unit() * 6.0,
+                    };
+                    let input = ShipInput { helm: rng.unit() * 0.4 - 0.2, sail: rng.unit() };
+                    (i * 3 + (i % 3), s, input) // increasing, with gaps
+                })
+                .collect();
+            Fleet { ships, rng }
+        }
+
+        fn step(&mut self, m: &Model) -> Vec<(u32, SailCode)> {
+            for (_, s, input) in &mut self.ships {
+                if self.rng.unit() < 0.01 {
+                    *input = ShipInput { helm: self.rng.unit() * 2.0 - 1.0, sail: self.rng.unit() };
+                }
+                // The server's ship sails on the orders as the code carries them.
+                let q = SailCode::quantise(s, *input).unwrap().input();
+                sailing::step(s, &m.params, q, m.wind.speed, m.wind.dir + PI, 0.1);
+            }
+            self.ships.iter().map(|(id, s, i)| (*id, SailCode::quantise(s, *i).unwrap())).collect()
+        }
+    }
+
+    #[test]
+    fn quantisation_is_within_half_a_step() {
+        let s = SailState { x: -1_234.567_89, y: 98_765.432_1, heading: -3.0, speed: 7.77 };
+        let c = SailCode::quantise(&s, ShipInput { helm: -0.33, sail: 0.5 }).unwrap();
+        let back = c.state();
+        assert!((back.x - s.x).abs() <= 0.5 / POS_PER_M && (back.y - s.y).abs() <= 0.5 / POS_PER_M);
+        assert!((back.heading - s.heading).abs() <= 0.5 * TAU / HEADING_STEPS + 1e-12);
+        assert!((back.speed - s.speed).abs() <= 0.5 / SPEED_PER_MPS);
+        assert!((c.input().helm + 0.33).abs() <= 0.5 / 127.0);
+        for bad in [f64::NAN, f64::INFINITY, 2e8] {
+            assert!(SailCode::quantise(&SailState { x: bad, ..s }, ShipInput::default()).is_none());
+        }
+        assert!(SailCode::quantise(&SailState { speed: -1.0, ..s }, ShipInput::default()).is_none());
+    }
+
+    /// Through loss of snapshots and of acks, every snapshot that arrives decodes to exactly
+    /// what was sent, and a ship that holds its orders is mostly sent in a few bits.
+    #[test]
+    fn deltas_decode_exactly_through_loss() {
+        let m = model();
+        let mut fleet = Fleet::new(300);
+        let (mut tx, mut rx) = (Sender::new(), Receiver::new());
+        let mut rng = Rng(77);
+        let mut acks: VecDeque<(u64, Ack)> = VecDeque::new();
+        let (mut bytes, mut updates, mut decoded, mut full_early) = (0usize, 0usize, 0, 0);
+        for tick in 1..=200u64 {
+            let ships = fleet.step(&m);
+            let t_us = tick as i64 * 100_000;
+            let packet = tx.encode(tick, t_us, &ships, &m);
+            if tick > 50 {
+                (bytes, updates) = (bytes + packet.len(), updates + ships.len());
+            }
+            if tick == 20 {
+                full_early = tx.counts.full;
+            }
+            if rng.unit() < 0.2 {
+                continue; // lost
+            }
+            let got = rx.decode(tick, t_us, &packet, &m).unwrap_or_else(|e| panic!("tick {tick}: {e}"));
+            assert!(got == ships, "tick {tick}: decoded something else");
+            decoded += 1;
+            if rng.unit() < 0.8 {
+                acks.push_back((tick + 2, rx.ack().unwrap())); // arrives two ticks later
+            }
+            while acks.front().is_some_and(|a| a.0 <= tick) {
+                tx.ack(acks.pop_front().unwrap().1);
+            }
+        }
+        assert!(decoded > 140);
+        let per_ship = bytes as f64 / updates as f64;
+        // The server's state is not on the grid, so a prediction from the quantised baseline
+        // is often a step off: still a couple of bytes a ship.
+        assert!(per_ship < 2.5, "{per_ship:.2} bytes a ship update; counts {:?}", tx.counts);
+        assert_eq!(tx.counts.full, full_early, "whole states after the start: {:?}", tx.counts);
+    }
+
+    #[test]
+    fn forged_acks_and_garbage_change_nothing() {
+        let m = model();
+        let mut fleet = Fleet::new(40);
+        let (mut tx, mut rx) = (Sender::new(), Receiver::new());
+        let first = fleet.step(&m);
+        let p1 = tx.encode(1, 100_000, &first, &m);
+        rx.decode(1, 100_000, &p1, &m).unwrap();
+        // Acks of ticks never sent: no baseline, so the next snapshot is whole and decodes.
+        for forged in
+            [Ack { newest: 999, mask: u32::MAX }, Ack { newest: u64::MAX, mask: 1 }, Ack { newest: 0, mask: 7 }]
+        {
+            tx.ack(forged);
+        }
+        assert_eq!(tx.counts.acks, 0);
+        let second = fleet.step(&m);
+        let p2 = tx.encode(2, 200_000, &second, &m);
+        assert_eq!(tx.counts.delta, 0);
+        // Garbage never panics, and what does not decode changes nothing (what happens to
+        // decode is undone here, so that tick 2 stays free for the real packet).
+        let mut rng = Rng(5);
+        let (mut errors, mut flips) = (0, 0);
+        for k in 0..3_000u64 {
+            let mut g: Vec<u8> = (0..rng.next() % 64).map(|_| rng.next() as u8).collect();
+            if k % 3 == 0 {
+                g = p2.clone();
+                let i = (rng.next() as usize) % g.len();
+                g[i] ^= 1 << (rng.next() % 8);
+                flips += 1;
+            }
+            let before = rx.clone();
+            match rx.decode(2, 200_000, &g, &m) {
+                Err(_) => {
+                    errors += 1;
+                    assert_eq!(rx, before, "a failed decode changed the receiver");
+                }
+                Ok(_) => rx = before,
+            }
+        }
+        assert!(errors > 1_500 && flips == 1_000, "{errors} errors");
+        let mut clean = Receiver::new();
+        clean.decode(1, 100_000, &p1, &m).unwrap();
+        assert_eq!(rx.decode(2, 200_000, &p2, &m).unwrap(), clean.decode(2, 200_000, &p2, &m).unwrap());
+        assert_eq!(rx, clean);
+        // A delta against a baseline the receiver never had.
+        tx.ack(Ack { newest: 2, mask: 0 });
+        let third = fleet.step(&m);
+        let p3 = tx.encode(3, 300_000, &third, &m);
+        assert!(tx.counts.delta > 0);
+        assert!(matches!(Receiver::new().decode(3, 300_000, &p3, &m), Err(PackedError::NoBaseline { .. })));
+        assert_eq!(rx.decode(3, 300_000, &p3, &m).unwrap(), third);
+        assert_eq!(rx.decode(1_000, 100_000_000, &p2, &m).map(|v| v.len()), Ok(40));
+        assert_eq!(rx.decode(900, 90_000_000, &p2, &m), Err(PackedError::Stale(900)));
+        assert_eq!(rx.decode(2, 200_000, &p2, &m), Err(PackedError::Duplicate(2)));
+        let mut trailing = p2.clone();
+        trailing.push(0xff);
+        assert!(matches!(clean.decode(9, 900_000, &trailing, &m), Err(PackedError::Trailing(_))));
+    }
+}
