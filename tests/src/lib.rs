@@ -25,6 +25,7 @@ pub mod extremes;
 pub mod gpu_study;
 pub mod plot;
 pub mod query_study;
+pub mod replication;
 pub mod report;
 pub mod sea_study;
 pub mod server_proc;

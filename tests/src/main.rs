@@ -14,6 +14,10 @@
 //! - `swell-report attack --kind KIND --connect ADDR --cert FILE`: one attack on a running
 //!   server (stream sink, ghosts, non-reader, connection flood, request flood, resume race),
 //!   its figures as JSON.
+//! - `swell-report replication [--scene scenes/fleet.toml] [--ships 1000] [--clients 100]`:
+//!   the packed, delta-coded ship states for every ship in one view at every tick through
+//!   loss (bytes per ship update), and the interest choice for many clients (ships in view,
+//!   microseconds per client per tick, staleness against its bound), as JSON.
 //! - `swell-report soak --minutes M`: players join, sail, fire and leave at random against a
 //!   real server; RSS over time, tick lateness and whether ships are conserved, as JSON.
 
@@ -24,7 +28,7 @@ use anyhow::Context;
 use clap::{Parser, Subcommand};
 use swell_shared::scene;
 use swell_tests::study::Size;
-use swell_tests::{attack, buoyancy_study, ewave_report, gpu_study, report, soak};
+use swell_tests::{attack, buoyancy_study, ewave_report, gpu_study, replication, report, soak};
 
 #[derive(Parser, Debug)]
 #[command(name = "swell-report", version, about = "Error against run time for Swell's numerical methods")]
@@ -94,6 +98,8 @@ enum Command {
     Attack(attack::AttackArgs),
     /// Players join, sail, fire and leave at random against a real server for `--minutes`.
     Soak(soak::SoakArgs),
+    /// Replication at scale: bytes per ship update and the interest choice's cost, as JSON.
+    Replication(replication::ReplicationArgs),
 }
 
 fn main() -> ExitCode {
@@ -175,6 +181,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         }
         Command::Ewave { scenario, out, n } => println!("{}", ewave_report::run(&scenario, n, &out)?),
         Command::Attack(a) => println!("{}", attack::run(&a)?),
+        Command::Replication(a) => println!("{}", replication::run(&a)?),
         Command::Soak(a) => {
             let r = soak::run(&a)?;
             println!("{r}");

@@ -227,3 +227,30 @@ fn the_report_needs_an_output_folder() {
     assert!(!o.status.success());
     assert!(util::stderr(&o).contains("--out"), "{}", util::stderr(&o));
 }
+
+/// `swell-report replication` at a small size: every snapshot that arrives decodes to what
+/// was sent, the packed states stay under the 4-byte target, and the interest choice keeps
+/// within its staleness bound.
+#[test]
+fn replication_report_at_a_small_size() {
+    let args = swell_tests::replication::ReplicationArgs {
+        scene: util::workspace_root().join("scenes/fleet.toml"),
+        ships: 150,
+        clients: 4,
+        seconds: 3.0,
+        tick_hz: 10.0,
+        loss: 0.1,
+        ack_delay_ticks: 2,
+        max_datagram: 1_200,
+    };
+    let r = swell_tests::replication::run(&args).unwrap();
+    let codec = &r["codec"];
+    assert_eq!(codec["decode_errors"], 0, "{r}");
+    let per_ship = codec["bytes_per_ship_update_mean"].as_f64().unwrap();
+    assert!(per_ship > 0.5 && per_ship < 4.0, "{per_ship} bytes a ship update: {r}");
+    assert!(codec["horizontal_quantisation_err_max_m"].as_f64().unwrap() <= 0.5 / 128.0 * 2f64.sqrt() + 1e-9, "{r}");
+    let i = &r["interest"];
+    assert!(i["in_view_mean"].as_f64().unwrap() > 50.0, "{r}");
+    let bound = i["staleness_bound_ticks"].as_i64().expect("a bound");
+    assert!(i["staleness_max_ticks"].as_i64().unwrap() <= bound, "{r}");
+}

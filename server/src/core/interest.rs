@@ -62,6 +62,8 @@ impl Replication {
 
 /// The most bytes one [`ShipState`] takes on the wire (bincode, varint id).
 pub const SHIP_BYTES_MAX: usize = 61;
+/// The fewest bytes one [`ShipState`] takes on the wire.
+pub const SHIP_BYTES_MIN: usize = 57;
 /// The most bytes a snapshot's frame takes around its ships: the message tag, the tick and
 /// the time (varints, 9 bytes at most each) and a ship count of up to 65,535.
 pub const HEADER_BYTES_MAX: usize = 1 + 9 + 9 + 3;
@@ -184,14 +186,47 @@ fn drift(sent: &(ShipState, i64), now: &ShipState, now_us: i64) -> f64 {
     (dx * dx + dy * dy).sqrt() + 10.0 * dh.abs()
 }
 
+/// A multiplicative hash of a ship id. Ids are the server's own, never a peer's, so a
+/// keyed hash buys nothing here and costs a third of the choice.
+#[derive(Debug, Default, Clone, Copy)]
+pub struct IdHasher(u64);
+
+impl std::hash::Hasher for IdHasher {
+    fn finish(&self) -> u64 {
+        self.0
+    }
+    fn write(&mut self, bytes: &[u8]) {
+        for &b in bytes {
+            self.0 = (self.0 ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3);
+        }
+    }
+    fn write_u32(&mut self, v: u32) {
+        self.0 = (u64::from(v) ^ 0x9e37_79b9).wrapping_mul(0x9e37_79b9_7f4a_7c15);
+    }
+}
+
+type IdMap<V> = HashMap<u32, V, std::hash::BuildHasherDefault<IdHasher>>;
+
 /// One client's view: what it was sent of every ship in view.
 #[derive(Debug, Default)]
 pub struct Interest {
-    tracks: HashMap<u32, Track>,
+    tracks: IdMap<Track>,
     /// Ships in view at the last tick (its own excluded).
     pub in_view: usize,
     /// The largest gap between two updates of a ship in view so far, ticks.
     pub staleness_max_ticks: i64,
+    /// Scratch: this tick's candidates.
+    scratch: Vec<Candidate>,
+}
+
+/// A ship in view this tick, with what the choice sorts by.
+#[derive(Debug, Clone, Copy)]
+struct Candidate {
+    rank: i64,
+    id: u32,
+    priority: f64,
+    index: u32,
+    bytes: u32,
 }
 
 /// A tick's ships, indexed, for every client's choice.
@@ -207,92 +242,100 @@ pub struct Frame<'a> {
     pub ships: &'a [ShipState],
     /// Their index.
     pub index: SpatialIndex,
+    /// (id, index into `ships`), by id.
+    by_id: Vec<(u32, u32)>,
 }
 
 impl<'a> Frame<'a> {
     /// The frame of `ships` for views of radius `view_radius_m`.
     pub fn new(k: i64, tick: u64, time_us: i64, ships: &'a [ShipState], view_radius_m: f64) -> Frame<'a> {
         let index = SpatialIndex::build(view_radius_m, ships.iter().map(|s| [s.position[0], s.position[1]]));
-        Frame { k, tick, time_us, ships, index }
+        let mut by_id: Vec<(u32, u32)> = ships.iter().enumerate().map(|(i, s)| (s.id, i as u32)).collect();
+        by_id.sort_unstable();
+        Frame { k, tick, time_us, ships, index, by_id }
+    }
+
+    /// Ship `id` of this tick, if it is in the frame.
+    pub fn ship(&self, id: u32) -> Option<&ShipState> {
+        let at = self.by_id.binary_search_by_key(&id, |e| e.0).ok()?;
+        Some(&self.ships[self.by_id[at].1 as usize])
     }
 }
 
 impl Interest {
     /// The ships to send this tick to a client whose ship is `own` (if it is in the frame),
-    /// within `budget` bytes: its own first, then by age, then by priority.
+    /// within `budget` bytes: its own first, then by age, then by priority. The view is
+    /// centred on its own ship, or on `fallback` when the frame does not hold it.
     pub fn choose(
         &mut self,
         frame: &Frame,
         own: Option<u32>,
-        centre: [f64; 2],
+        fallback: [f64; 2],
         r: f64,
         budget: usize,
     ) -> Vec<ShipState> {
-        let mut in_view: Vec<(usize, f64)> = Vec::new();
+        let k = frame.k;
+        let own_state = own.and_then(|id| frame.ship(id));
+        let centre = own_state.map_or(fallback, |s| [s.position[0], s.position[1]]);
+        let mut cands = std::mem::take(&mut self.scratch);
+        cands.clear();
         let r2 = r * r;
+        let tracks = &mut self.tracks;
         frame.index.near(centre, r, |i| {
             let s = &frame.ships[i];
             let d2 = (s.position[0] - centre[0]).powi(2) + (s.position[1] - centre[1]).powi(2);
-            if d2 <= r2 && Some(s.id) != own {
-                in_view.push((i, d2.sqrt()));
+            let inside = d2 <= r2; // false for NaN
+            if !inside || Some(s.id) == own {
+                return;
             }
-        });
-        self.in_view = in_view.len();
-        for &(i, d) in &in_view {
-            let s = &frame.ships[i];
-            let t = self.tracks.entry(s.id).or_insert(Track {
-                priority: PRIORITY_NEW,
-                rank: 2 * frame.k + 1,
-                seen: frame.k,
-                sent: None,
-            });
-            if t.seen < frame.k - 1 {
-                // Out of view for a while and back: new to the view again.
-                *t = Track { priority: PRIORITY_NEW, rank: 2 * frame.k + 1, seen: frame.k, sent: None };
+            let fresh = Track { priority: PRIORITY_NEW, rank: 2 * k + 1, seen: k, sent: None };
+            let t = tracks.entry(s.id).or_insert(fresh);
+            if t.seen < k - 1 {
+                *t = fresh; // out of view for a while and back: new to the view again
             }
-            t.seen = frame.k;
+            t.seen = k;
             let speed = f64::from(s.velocity[0]).hypot(f64::from(s.velocity[1]));
             let drift = t.sent.as_ref().map_or(0.0, |sent| drift(sent, s, frame.time_us));
-            t.priority += weight(d, r, speed, drift);
-        }
-        let k = frame.k;
+            t.priority += weight(d2.sqrt(), r, speed, drift);
+            let bytes = ship_bytes(s) as u32;
+            cands.push(Candidate { rank: t.rank, id: s.id, priority: t.priority, index: i as u32, bytes });
+        });
+        self.in_view = cands.len();
         self.tracks.retain(|_, t| t.seen == k);
 
         let mut out: Vec<ShipState> = Vec::new();
         let mut used = HEADER_BYTES_MAX;
-        if let Some(s) = own.and_then(|id| frame.ships.iter().find(|s| s.id == id)) {
+        if let Some(s) = own_state {
             if used + ship_bytes(s) <= budget {
                 used += ship_bytes(s);
                 out.push(*s);
             }
         }
-        // By age: the round robin's share (at least `round_robin_ships(budget)` ships).
-        let rr_bytes = round_robin_ships(budget) * SHIP_BYTES_MAX;
-        let mut rr_used = 0;
-        let rank = |i: usize| (self.tracks[&frame.ships[i].id].rank, frame.ships[i].id);
-        in_view.sort_unstable_by_key(|&(i, _)| rank(i));
-        let mut rest = Vec::with_capacity(in_view.len());
-        for &(i, _) in &in_view {
-            let b = ship_bytes(&frame.ships[i]);
-            if rr_used + b <= rr_bytes && used + b <= budget {
-                (used, rr_used) = (used + b, rr_used + b);
-                out.push(frame.ships[i]);
-            } else {
-                rest.push(i);
+        // By age: the `m` oldest (at most `SHIP_BYTES_MAX` each, so all of them fit).
+        let m = round_robin_ships(budget).min(cands.len());
+        if m > 0 && m < cands.len() {
+            cands.select_nth_unstable_by_key(m - 1, |c| (c.rank, c.id));
+        }
+        for c in &cands[..m] {
+            used += c.bytes as usize;
+            out.push(frame.ships[c.index as usize]);
+        }
+        // By priority: the rest of the budget, highest first.
+        let rest = &mut cands[m..];
+        let room = budget.saturating_sub(used) / SHIP_BYTES_MIN + 1;
+        let by_priority = |a: &Candidate, b: &Candidate| b.priority.total_cmp(&a.priority).then(a.id.cmp(&b.id));
+        let top = room.min(rest.len());
+        if top > 0 && top < rest.len() {
+            rest.select_nth_unstable_by(top - 1, by_priority);
+        }
+        rest[..top].sort_unstable_by(by_priority);
+        for c in &rest[..top] {
+            if used + c.bytes as usize <= budget {
+                used += c.bytes as usize;
+                out.push(frame.ships[c.index as usize]);
             }
         }
-        // By priority: the rest of the budget.
-        let priority = |i: usize| self.tracks[&frame.ships[i].id].priority;
-        rest.sort_unstable_by(|&a, &b| {
-            priority(b).total_cmp(&priority(a)).then(frame.ships[a].id.cmp(&frame.ships[b].id))
-        });
-        for i in rest {
-            let b = ship_bytes(&frame.ships[i]);
-            if used + b <= budget {
-                used += b;
-                out.push(frame.ships[i]);
-            }
-        }
+        debug_assert!(used <= budget.max(HEADER_BYTES_MAX));
         debug_assert!(header_bytes(frame.tick, frame.time_us, out.len()) <= HEADER_BYTES_MAX);
         for s in &out {
             if let Some(t) = self.tracks.get_mut(&s.id) {
@@ -302,6 +345,7 @@ impl Interest {
                 *t = Track { priority: 0.0, rank: 2 * k, seen: k, sent: Some((*s, frame.time_us)) };
             }
         }
+        self.scratch = cands;
         out
     }
 }

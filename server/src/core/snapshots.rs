@@ -1,11 +1,15 @@
 //! Phase 5 of the tick: this tick's snapshot to every welcomed client: the ships in its view,
-//! within its byte budget, the most needed first (see [`super::interest`]).
+//! within its byte budget, the most needed first (see [`super::interest`]). Each client's
+//! choice reads only the tick's frame and writes only its own interest, so the clients are
+//! chosen for across the threads of the current rayon pool and the outputs are the same, in
+//! the same order, for any thread count.
 
+use rayon::prelude::*;
 use swell_shared::net::codec;
 use swell_shared::net::protocol::{ServerMessage, Snapshot};
 
 use super::interest::Frame;
-use super::{Output, Server};
+use super::{ClientId, Output, Server};
 
 impl Server {
     /// Phase 5.
@@ -20,26 +24,26 @@ impl Server {
         let mut stale = self.sim.ships().iter().map(|e| e.time_us != now);
         snapshot.ships.retain(|_| !stale.next().unwrap_or(true));
         let r = self.config.replication;
-        let frame = Frame::new(self.k, snapshot.tick, snapshot.server_time_us, &snapshot.ships, r.view_radius_m);
+        let (tick, time_us) = (snapshot.tick, snapshot.server_time_us);
+        let frame = Frame::new(self.k, tick, time_us, &snapshot.ships, r.view_radius_m);
         let tick_us = self.config.tick_us;
-        for (client, s) in &mut self.clients.sessions {
-            let Some(ship) = s.ship() else { continue };
-            let own = snapshot.ships.iter().find(|x| x.id == ship);
-            let centre = own.map_or([0.0; 2], |x| [x.position[0], x.position[1]]);
-            let budget = r.tick_budget(tick_us, s.max_datagram);
-            let ships = s.interest.choose(&frame, own.map(|x| x.id), centre, r.view_radius_m, budget);
-            let message = ServerMessage::Snapshot(Snapshot {
-                tick: snapshot.tick,
-                server_time_us: snapshot.server_time_us,
-                ships,
-            });
-            match codec::encode(&message) {
-                Ok(bytes) if bytes.len() <= s.max_datagram => {
-                    self.outputs.push_back(Output::Datagram { client: *client, bytes });
+        let mut playing: Vec<_> = self.clients.sessions.iter_mut().filter(|(_, s)| s.ship().is_some()).collect();
+        let datagrams: Vec<Option<(ClientId, Vec<u8>)>> = playing
+            .par_iter_mut()
+            .map(|(client, s)| {
+                let budget = r.tick_budget(tick_us, s.max_datagram);
+                // A client whose ship is not in this tick's frame sees around the origin.
+                let ships = s.interest.choose(&frame, s.ship(), [0.0; 2], r.view_radius_m, budget);
+                let message = ServerMessage::Snapshot(Snapshot { tick, server_time_us: time_us, ships });
+                match codec::encode(&message) {
+                    Ok(bytes) if bytes.len() <= s.max_datagram => Some((**client, bytes)),
+                    // A datagram too small for even the frame: nothing to send it.
+                    Ok(_) | Err(_) => None,
                 }
-                // A datagram too small for even the frame: nothing to send it.
-                Ok(_) | Err(_) => {}
-            }
+            })
+            .collect();
+        for (client, bytes) in datagrams.into_iter().flatten() {
+            self.outputs.push_back(Output::Datagram { client, bytes });
         }
     }
 }
