@@ -1,7 +1,7 @@
 //! Quantised, delta-compressed sailing states against the last acknowledged baseline.
 //!
 //! A ship's replicated state is its sailing state and its orders, quantised
-//! ([`SailCode`]): position in 1/128 m steps (an error of at most 4 mm), heading in 2^16
+//! ([`SailCode`]): position in 1/128 m steps (an error of at most 3.9 mm an axis, 5.5 mm horizontally), heading in 2^16
 //! steps a turn (at most 4.8e-5 rad), speed in 1/256 m/s steps, helm in 1/127 and sail in
 //! 1/255. Heave, pitch and roll are not part of it: every process poses a ship from its own
 //! sea.
@@ -26,6 +26,11 @@
 //! helm (8), sail (8). Mode 1, a delta: the baseline's age in ticks less one (exp-Golomb);
 //! an orders bit (then helm and sail, 16 bits); a residual bit (then the four differences,
 //! signed exp-Golomb). The last byte is padded with zeros.
+//!
+//! **Not wired yet.** The protocol's snapshot still carries [`super::protocol::ShipState`];
+//! this codec, its acks and the client's posing from its own sea are the next step (see
+//! ARCHITECTURE.md, "Replication at scale"). `swell-report replication` measures it on the
+//! server's simulation of a fleet.
 //!
 //! Decoding never panics and never changes the receiver on an error: every field is bounded,
 //! a baseline it does not hold is [`PackedError::NoBaseline`], and bits left over are
