@@ -567,6 +567,47 @@ mod tests {
         assert_eq!(tx.counts.full, full_early, "whole states after the start: {:?}", tx.counts);
     }
 
+    /// Snapshots delivered out of order (each held back up to three ticks) and duplicated:
+    /// whatever decodes is exactly what was sent, a duplicate is refused, and every snapshot
+    /// that arrives in order decodes.
+    #[test]
+    fn reordered_and_duplicated_snapshots_decode_exactly_or_not_at_all() {
+        let m = model();
+        let mut fleet = Fleet::new(120);
+        let (mut tx, mut rx) = (Sender::new(), Receiver::new());
+        let mut rng = Rng(31);
+        // (arrives at tick, tick, time, packet, what was sent)
+        type InFlight = (u64, u64, i64, Vec<u8>, Vec<(u32, SailCode)>);
+        let mut in_flight: Vec<InFlight> = Vec::new();
+        let (mut late, mut late_ok, mut newest) = (0, 0, 0u64);
+        for tick in 1..=300u64 {
+            let ships = fleet.step(&m);
+            let t_us = tick as i64 * 100_000;
+            let packet = tx.encode(tick, t_us, &ships, &m);
+            let arrives = tick + rng.next() % 4;
+            in_flight.push((arrives, tick, t_us, packet, ships));
+            let (now, later): (Vec<_>, Vec<_>) = in_flight.drain(..).partition(|p| p.0 <= tick);
+            in_flight = later;
+            for (_, k, t, packet, sent) in now {
+                let in_order = k > newest;
+                match rx.decode(k, t, &packet, &m) {
+                    Ok(got) => {
+                        assert!(got == sent, "tick {k}: decoded something else");
+                        late_ok += usize::from(!in_order);
+                        assert_eq!(rx.decode(k, t, &packet, &m), Err(PackedError::Duplicate(k)));
+                    }
+                    Err(e) => assert!(!in_order, "tick {k} arrived in order and failed: {e}"),
+                }
+                late += usize::from(!in_order);
+                newest = newest.max(k);
+                if let Some(a) = rx.ack() {
+                    tx.ack(a);
+                }
+            }
+        }
+        assert!(late > 50 && late_ok > 25, "{late} late, {late_ok} of them decoded");
+    }
+
     #[test]
     fn forged_acks_and_garbage_change_nothing() {
         let m = model();
