@@ -3,7 +3,8 @@
 //! ([`swell_shared::net::packed`]) for every ship in one client's view at every tick, through
 //! loss of snapshots and acks; and the interest choice ([`swell_server::core::interest`])
 //! for many clients: ships in view, microseconds per client per tick, staleness against its
-//! bound.
+//! bound; and the client's poses of the ships it decodes, on its own sea
+//! ([`swell_shared::buoyancy::replica`]), against the server's.
 
 use std::collections::VecDeque;
 use std::path::PathBuf;
@@ -13,10 +14,12 @@ use anyhow::Context;
 use serde_json::json;
 use swell_server::core::interest::{self, Frame, Interest, Replication};
 use swell_server::sim::Simulation;
+use swell_shared::buoyancy::replica::Replica;
 use swell_shared::buoyancy::{ShipInput, Wind};
 use swell_shared::net::codec;
 use swell_shared::net::packed::{Ack, Model, Receiver, SailCode, Sender};
 use swell_shared::scene;
+use swell_shared::sea::SeaState;
 use swell_shared::WorldTime;
 
 /// How the replication report runs.
@@ -47,6 +50,9 @@ pub struct ReplicationArgs {
     /// The datagram size the budget is capped at, bytes.
     #[arg(long, default_value_t = 1_200)]
     pub max_datagram: usize,
+    /// Seconds after a ship comes into view from which its pose is compared.
+    #[arg(long, default_value_t = 1.5)]
+    pub converged_s: f64,
 }
 
 struct Rng(u64);
@@ -100,6 +106,11 @@ pub fn run(a: &ReplicationArgs) -> anyhow::Result<serde_json::Value> {
     let warmup = ticks / 5;
 
     let (mut tx, mut rx) = (Sender::new(), Receiver::new());
+    // The client's own sea: the same world on the bands the server's Welcome names.
+    let mut client_sea = SeaState::with_bands(scene.world.clone(), &sim.sea_bands())?;
+    let mut replicas: Vec<Option<(Replica, i64)>> = (0..a.ships).map(|_| None).collect();
+    let (mut heave_err, mut angle_err, mut pose_h_err, mut pose_checks) = (0.0f64, 0.0f64, 0.0f64, 0u64);
+    let mut client_pose_s = 0.0;
     let mut acks: VecDeque<(i64, Ack)> = VecDeque::new();
     let (mut bytes, mut updates, mut packets, mut lost, mut decode_errors) = (0usize, 0usize, Vec::new(), 0u64, 0u64);
     let (mut horizontal_err, mut heading_err) = (0.0f64, 0.0f64);
@@ -140,11 +151,12 @@ pub fn run(a: &ReplicationArgs) -> anyhow::Result<serde_json::Value> {
             (bytes, updates) = (bytes + packet.len(), updates + ships.len());
             packets.push(packet.len());
         }
+        let mut decoded: Vec<(u32, SailCode)> = Vec::new();
         if rng.unit() < a.loss {
             lost += 1;
         } else {
             match rx.decode(k as u64, time_us, &packet, &model) {
-                Ok(got) if got == ships => {}
+                Ok(got) if got == ships => decoded = got,
                 Ok(_) => anyhow::bail!("tick {k}: the receiver decoded other states than were sent"),
                 Err(_) => decode_errors += 1,
             }
@@ -154,6 +166,33 @@ pub fn run(a: &ReplicationArgs) -> anyhow::Result<serde_json::Value> {
         }
         while acks.front().is_some_and(|x| x.0 <= k) {
             tx.ack(acks.pop_front().expect("checked").1);
+        }
+        // The client poses every ship on its own sea: the decoded state, or the last one
+        // sailed on; a ship seen for the first time starts with its spring at rest.
+        let start = Instant::now();
+        client_sea.update(t);
+        let mut next = decoded.iter().peekable();
+        for (i, e) in sim.ships().iter().enumerate() {
+            let update = next.next_if(|c| c.0 == e.id).map(|c| (c.1.state(), c.1.input()));
+            match (&mut replicas[i], update) {
+                (Some((r, _)), u) => r.advance(time_us, u, model.wind, &client_sea),
+                (slot @ None, Some((state, orders))) => {
+                    *slot = Some((Replica::new(e.ship.class.clone(), state, orders, time_us, &client_sea)?, k));
+                }
+                (None, None) => {}
+            }
+        }
+        client_pose_s += start.elapsed().as_secs_f64();
+        for (e, slot) in sim.ships().iter().zip(&replicas) {
+            let Some((r, since)) = slot else { continue };
+            if ((k - since) as f64) < a.converged_s * a.tick_hz {
+                continue;
+            }
+            let (p, q) = (&e.ship.pose, r.pose());
+            heave_err = heave_err.max((p.position[2] - q.position[2]).abs());
+            angle_err = angle_err.max((p.pitch - q.pitch).abs().max((p.roll - q.roll).abs()));
+            pose_h_err = pose_h_err.max((p.position[0] - q.position[0]).hypot(p.position[1] - q.position[1]));
+            pose_checks += 1;
         }
         // Interest: every client's choice over the tick's index.
         let snapshot = sim.snapshot();
@@ -183,8 +222,8 @@ pub fn run(a: &ReplicationArgs) -> anyhow::Result<serde_json::Value> {
     let counted = (ticks - warmup) as f64;
     Ok(json!({
         "command": format!(
-            "swell-report replication --scene {} --ships {} --clients {} --seconds {} --tick-hz {} --loss {} --ack-delay-ticks {} --max-datagram {}",
-            a.scene.display(), a.ships, a.clients, a.seconds, a.tick_hz, a.loss, a.ack_delay_ticks, a.max_datagram
+            "swell-report replication --scene {} --ships {} --clients {} --seconds {} --tick-hz {} --loss {} --ack-delay-ticks {} --max-datagram {} --converged-s {}",
+            a.scene.display(), a.ships, a.clients, a.seconds, a.tick_hz, a.loss, a.ack_delay_ticks, a.max_datagram, a.converged_s
         ),
         "ships": a.ships,
         "tick_hz": a.tick_hz,
@@ -210,6 +249,14 @@ pub fn run(a: &ReplicationArgs) -> anyhow::Result<serde_json::Value> {
             "choose_us_per_client_per_tick": choose_s / (counted * a.clients.max(1) as f64) * 1e6,
             "staleness_max_ticks": staleness_max,
             "staleness_bound_ticks": interest::staleness_bound_ticks(in_view_max, budget),
+        },
+        "pose": {
+            "converged_s": a.converged_s,
+            "checks": pose_checks,
+            "heave_err_max_m": heave_err,
+            "pitch_roll_err_max_rad": angle_err,
+            "horizontal_err_max_m": pose_h_err,
+            "client_ms_per_tick": client_pose_s / ticks as f64 * 1e3,
         },
         "sim_ms_per_tick": sim_s / ticks as f64 * 1e3,
     }))

@@ -229,8 +229,8 @@ fn the_report_needs_an_output_folder() {
 }
 
 /// `swell-report replication` at a small size: every snapshot that arrives decodes to what
-/// was sent, the packed states stay under the 4-byte target, and the interest choice keeps
-/// within its staleness bound.
+/// was sent, the packed states stay under the 4-byte target, the interest choice keeps
+/// within its staleness bound, and the client's poses agree with the server's.
 #[test]
 fn replication_report_at_a_small_size() {
     let args = swell_tests::replication::ReplicationArgs {
@@ -242,6 +242,7 @@ fn replication_report_at_a_small_size() {
         loss: 0.1,
         ack_delay_ticks: 2,
         max_datagram: 1_200,
+        converged_s: 1.5,
     };
     let r = swell_tests::replication::run(&args).unwrap();
     let codec = &r["codec"];
@@ -253,4 +254,11 @@ fn replication_report_at_a_small_size() {
     assert!(i["in_view_mean"].as_f64().unwrap() > 50.0, "{r}");
     let bound = i["staleness_bound_ticks"].as_i64().expect("a bound");
     assert!(i["staleness_max_ticks"].as_i64().unwrap() <= bound, "{r}");
+    // The client's poses on its own sea, from 1.5 s after a ship came into view: the issue's
+    // bounds at 10 Hz.
+    let p = &r["pose"];
+    assert!(p["checks"].as_u64().unwrap() > 1_000, "{r}");
+    assert!(p["heave_err_max_m"].as_f64().unwrap() <= 0.01, "{r}");
+    assert!(p["pitch_roll_err_max_rad"].as_f64().unwrap() <= 0.002, "{r}");
+    assert!(p["horizontal_err_max_m"].as_f64().unwrap() <= 0.05, "{r}");
 }

@@ -12,6 +12,7 @@ pub mod hull;
 pub mod jerk;
 pub mod plane_fit;
 pub mod pose;
+pub mod replica;
 pub mod rotation;
 pub mod sailing;
 pub mod spring;
