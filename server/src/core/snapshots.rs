@@ -1,15 +1,19 @@
 //! Phase 5 of the tick: this tick's snapshot to every welcomed client: the ships in its view,
 //! within its byte budget, the most needed first (see [`super::interest`]). Each client's
-//! choice reads only the tick's frame and writes only its own interest, so the clients are
-//! chosen for across the threads of the current rayon pool and the outputs are the same, in
-//! the same order, for any thread count.
+//! choice reads only the tick's frame and writes only its own interest, so from
+//! [`PARALLEL_CLIENTS`] clients on they are chosen for across the threads of the current
+//! rayon pool, and the outputs are the same, in the same order, for any thread count.
 
 use rayon::prelude::*;
 use swell_shared::net::codec;
 use swell_shared::net::protocol::{ServerMessage, Snapshot};
 
 use super::interest::Frame;
+use super::sessions::Session;
 use super::{ClientId, Output, Server};
+
+/// Clients from which phase 5 chooses across the rayon pool.
+const PARALLEL_CLIENTS: usize = 32;
 
 impl Server {
     /// Phase 5.
@@ -28,20 +32,24 @@ impl Server {
         let frame = Frame::new(self.k, tick, time_us, &snapshot.ships, r.view_radius_m);
         let tick_us = self.config.tick_us;
         let mut playing: Vec<_> = self.clients.sessions.iter_mut().filter(|(_, s)| s.ship().is_some()).collect();
-        let datagrams: Vec<Option<(ClientId, Vec<u8>)>> = playing
-            .par_iter_mut()
-            .map(|(client, s)| {
-                let budget = r.tick_budget(tick_us, s.max_datagram);
-                // A client whose ship is not in this tick's frame sees around the origin.
-                let ships = s.interest.choose(&frame, s.ship(), [0.0; 2], r.view_radius_m, budget);
-                let message = ServerMessage::Snapshot(Snapshot { tick, server_time_us: time_us, ships });
-                match codec::encode(&message) {
-                    Ok(bytes) if bytes.len() <= s.max_datagram => Some((**client, bytes)),
-                    // A datagram too small for even the frame: nothing to send it.
-                    Ok(_) | Err(_) => None,
-                }
-            })
-            .collect();
+        let one = |(client, s): &mut (&ClientId, &mut Session)| {
+            let budget = r.tick_budget(tick_us, s.max_datagram);
+            // A client whose ship is not in this tick's frame sees around the origin.
+            let ships = s.interest.choose(&frame, s.ship(), [0.0; 2], r.view_radius_m, budget);
+            let message = ServerMessage::Snapshot(Snapshot { tick, server_time_us: time_us, ships });
+            match codec::encode(&message) {
+                Ok(bytes) if bytes.len() <= s.max_datagram => Some((**client, bytes)),
+                // A datagram too small for even the frame: nothing to send it.
+                Ok(_) | Err(_) => None,
+            }
+        };
+        // Handing work to the pool costs the tick a wake-up of its threads, which on a loaded
+        // machine (handshakes on every core) is milliseconds: only many clients are worth it.
+        let datagrams: Vec<Option<(ClientId, Vec<u8>)>> = if playing.len() >= PARALLEL_CLIENTS {
+            playing.par_iter_mut().map(one).collect()
+        } else {
+            playing.iter_mut().map(one).collect()
+        };
         for (client, bytes) in datagrams.into_iter().flatten() {
             self.outputs.push_back(Output::Datagram { client, bytes });
         }
