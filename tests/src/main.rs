@@ -18,6 +18,10 @@
 //!   run: cascade step against bare RustFFT at 128 and 256, pose and spring per ship at 4, 16
 //!   and 64 samples, the tick of 10,000 ships on one thread and on all, and the ships one
 //!   core poses in 50 ms (see the library's `bench` module).
+//! - `swell-report replication [--scene scenes/fleet.toml] [--ships 1000] [--clients 100]`:
+//!   the packed, delta-coded ship states for every ship in one view at every tick through
+//!   loss (bytes per ship update), and the interest choice for many clients (ships in view,
+//!   microseconds per client per tick, staleness against its bound), as JSON.
 //! - `swell-report soak --minutes M`: players join, sail, fire and leave at random against a
 //!   real server; RSS over time, tick lateness and whether ships are conserved, as JSON.
 
@@ -28,7 +32,7 @@ use anyhow::Context;
 use clap::{Parser, Subcommand};
 use swell_shared::scene;
 use swell_tests::study::Size;
-use swell_tests::{attack, bench, buoyancy_study, ewave_report, gpu_study, report, soak};
+use swell_tests::{attack, bench, buoyancy_study, ewave_report, gpu_study, replication, report, soak};
 
 #[derive(Parser, Debug)]
 #[command(name = "swell-report", version, about = "Error against run time for Swell's numerical methods")]
@@ -113,6 +117,8 @@ enum Command {
         #[arg(long, default_value = "scenes")]
         scenes: PathBuf,
     },
+    /// Replication at scale: bytes per ship update and the interest choice's cost, as JSON.
+    Replication(replication::ReplicationArgs),
 }
 
 fn main() -> ExitCode {
@@ -204,6 +210,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 println!("{}", serde_json::to_string_pretty(&v)?);
             }
         }
+        Command::Replication(a) => println!("{}", replication::run(&a)?),
         Command::Soak(a) => {
             let r = soak::run(&a)?;
             println!("{r}");
