@@ -401,6 +401,13 @@ pub fn validate_world(w: &mut WorldParams) -> Result<(), (String, String, String
             ),
         ));
     }
+    if let Some(n) = (0..w.bands.count).map(|b| w.bands.size(b)).find(|&n| n > MAX_BAND_N) {
+        return Err((
+            "world.bands.n".into(),
+            n.to_string(),
+            format!("a band's grid is at most {MAX_BAND_N} (a 512 grid's heights alone are a 4 MiB allocation)"),
+        ));
+    }
     Ok(())
 }
 
@@ -409,6 +416,10 @@ pub fn validate_world(w: &mut WorldParams) -> Result<(), (String, String, String
 /// bands of 512 took 3 s there, and one 512 grid of complex heights is 4 MiB (fuzz finding,
 /// issue #14). Four bands of 256 are 4x the shipped scenes' 128.
 pub const MAX_WORLD_GRID_POINTS: usize = 4 * 256 * 256;
+
+/// The largest grid of one band. The sum above let one band of 512 through, whose planning
+/// allocated over 2 MiB at once (fuzz finding, issue #14).
+pub const MAX_BAND_N: usize = 256;
 
 #[cfg(test)]
 mod tests {
@@ -450,6 +461,11 @@ fetch_m = 1e5
         assert!(e.to_string().contains("1048576 grid points in all, over the 262144"), "{e}");
         assert!(parse(&bands("256"), "t").is_ok());
         assert_eq!(invalid(&bands("[1024, 16, 16, 16]")).field(), Some("world.bands.n"));
+        let one = |n: &str| GOOD.to_string() + &format!("[world.bands]\ncount = 1\nn = {n}\n");
+        let e = invalid(&one("512"));
+        assert_eq!(e.field(), Some("world.bands.n"));
+        assert!(e.to_string().contains("at most 256"), "{e}");
+        assert!(parse(&one("256"), "t").is_ok());
     }
 
     #[test]
