@@ -99,8 +99,9 @@ struct Batch {
     spans: Vec<(usize, usize, f64)>,
 }
 
-/// Points of one task of the batched height queries.
-const BATCH_CHUNK: usize = 1024;
+/// Points of one task of the batched height queries, and the fewest points a tick hands to
+/// the thread pool: a smaller batch runs on the ticking thread.
+pub const BATCH_CHUNK: usize = 1024;
 
 impl Simulation {
     /// Builds the world of a validated scene at world time `start`, computing what the
@@ -310,7 +311,9 @@ impl Simulation {
         self.counters.cascade_transforms = sea.transforms;
         let secs = t.as_secs_f64();
         // Every ship steps in three phases, each across the threads of the current rayon pool
-        // (the global one, sized by `--threads`): sail and place the hull's samples (and the
+        // (the global one, sized by `--threads`) once the batch has a chunk of points (a world
+        // smaller than that runs on this thread: handing it to the pool costs more than the
+        // work, and under load the pool's wake-ups wait for a core): sail and place the hull's samples (and the
         // centre, whose height the snapshot carries); the water height under every sample of
         // every ship in one batch; plane fit and spring. Every ship and every query reads only
         // the sea and its own inputs, and the batch answers each point as a single query does,
@@ -339,7 +342,7 @@ impl Simulation {
                 (xr, yr) = (rest_x, rest_y);
                 parts.push((s, x, y, dt));
             }
-            parts.par_iter_mut().for_each(|(s, x, y, dt)| {
+            let sail = |(s, x, y, dt): &mut (&mut ShipEntity, &mut [f64], &mut [f64], f64)| {
                 if x.is_empty() || !s.ship.sail(*dt, s.input, wind) {
                     return;
                 }
@@ -347,27 +350,36 @@ impl Simulation {
                 let n = x.len() - 1;
                 s.ship.sample_positions(&mut x[..n], &mut y[..n]);
                 (x[n], y[n]) = (s.ship.sail.x, s.ship.sail.y);
-            });
+            };
+            if total < BATCH_CHUNK {
+                parts.iter_mut().for_each(sail);
+            } else {
+                parts.par_iter_mut().for_each(sail);
+            }
         }
-        xs.par_chunks(BATCH_CHUNK)
-            .zip(ys.par_chunks(BATCH_CHUNK))
-            .zip(heights.par_chunks_mut(BATCH_CHUNK))
-            .for_each(|((x, y), h)| sea.water_heights(x, y, h));
+        if total < BATCH_CHUNK {
+            sea.water_heights(xs, ys, heights);
+        } else {
+            xs.par_chunks(BATCH_CHUNK)
+                .zip(ys.par_chunks(BATCH_CHUNK))
+                .zip(heights.par_chunks_mut(BATCH_CHUNK))
+                .for_each(|((x, y), h)| sea.water_heights(x, y, h));
+        }
         let (xs, ys, heights) = (&xs[..], &ys[..], &heights[..]);
-        let fits: u64 = self
-            .ships
-            .par_iter_mut()
-            .zip(spans.par_iter())
-            .map(|(s, &(start, len, dt))| {
-                if len == 0 {
-                    return 0;
-                }
-                let (n, span) = (len - 1, start..start + len - 1);
-                s.ship.settle(&xs[span.clone()], &ys[span.clone()], &heights[span], dt, secs);
-                s.sea_height_m = heights[start + n];
-                1
-            })
-            .sum();
+        let settle = |(s, &(start, len, dt)): (&mut ShipEntity, &(usize, usize, f64))| -> u64 {
+            if len == 0 {
+                return 0;
+            }
+            let (n, span) = (len - 1, start..start + len - 1);
+            s.ship.settle(&xs[span.clone()], &ys[span.clone()], &heights[span], dt, secs);
+            s.sea_height_m = heights[start + n];
+            1
+        };
+        let fits: u64 = if total < BATCH_CHUNK {
+            self.ships.iter_mut().zip(spans.iter()).map(settle).sum()
+        } else {
+            self.ships.par_iter_mut().zip(spans.par_iter()).map(settle).sum()
+        };
         self.counters.buoyancy_fits += fits;
     }
 

@@ -18,8 +18,13 @@ fn serial() -> std::sync::MutexGuard<'static, ()> {
     ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner())
 }
 
+/// The attacker stands for hosts elsewhere on the network: it runs at the lowest CPU priority,
+/// so that on a 2-core machine the figures are the server's, not the attacker's share of the
+/// cores (the server's own work for the attack, its handshakes included, still counts).
 fn attacker(server: &Server, kind: &str, extra: &[&str]) -> Child {
-    Command::new(util::bin("swell-report"))
+    Command::new("nice")
+        .args(["-n", "19"])
+        .arg(util::bin("swell-report"))
         .args(["attack", "--kind", kind, "--connect", &server.addr.to_string()])
         .arg("--cert")
         .arg(&server.cert)
@@ -109,20 +114,29 @@ fn ghosts_leave_the_world_as_it_was() {
     let server = server::start(&dir, "open_ocean", &[]);
     std::thread::sleep(Duration::from_secs(3));
     let scene_ships = ships(&server.last().expect("a status line"));
-    let calm: Vec<f64> = server.lines().iter().skip(1).filter_map(|l| l["tick_mean_ms"].as_f64()).collect();
+    let tick_means = |from: usize, to: usize| -> Vec<f64> {
+        let lines = server.lines();
+        lines[from.min(lines.len())..to.min(lines.len())].iter().filter_map(|l| l["tick_mean_ms"].as_f64()).collect()
+    };
+    // Calm: the windows before the attack (less the first, which holds the start) and those
+    // after it; during: the windows wholly inside it (each line reports the second before it).
+    let mut calm = tick_means(1, usize::MAX);
     let during_from = server.lines().len();
     let a = result(attacker(&server, "ghosts", &["--count", "2000", "--parallel", "8"]));
-    let during: Vec<f64> =
-        server.lines().iter().skip(during_from + 1).filter_map(|l| l["tick_mean_ms"].as_f64()).collect();
+    let during_to = server.lines().len();
+    let during = tick_means(during_from + 1, during_to);
     assert_eq!(f(&a, "cycles"), 2000.0, "{a}");
     // The rule: a session this short earns no grace, so its ship goes at the next tick.
     std::thread::sleep(Duration::from_millis(1500));
     let last = server.last().expect("a status line");
     let join = join_time_s(&server);
+    std::thread::sleep(Duration::from_millis(1500));
+    calm.extend(tick_means(during_to + 2, usize::MAX));
     let median = |mut v: Vec<f64>| {
         v.sort_by(f64::total_cmp);
         v[v.len() / 2]
     };
+    println!("tick means calm {calm:.2?}, during {during:.2?}");
     let (calm_ms, during_ms) = (median(calm), median(during));
     println!(
         "ghosts: {a}\nships {} (scene {scene_ships}); join {join:.3} s; tick mean {calm_ms:.2} -> {during_ms:.2} ms",
