@@ -11,7 +11,7 @@ use swell_server::core::{Admission, ClientId, Config, Input, Limits, Output, Rep
 use swell_server::sim::Simulation;
 use swell_shared::net::codec;
 use swell_shared::net::protocol::{
-    ClientHello, ClientMessage, ClockPing, Fire, Input as InputMsg, ServerMessage, PROTOCOL_VERSION,
+    ClientHello, ClientMessage, ClockPing, Event, Fire, Input as InputMsg, ServerMessage, PROTOCOL_VERSION,
 };
 use swell_shared::scene::{self, OnDisconnect, Scene};
 use swell_shared::WorldTime;
@@ -419,4 +419,40 @@ fn the_welcome_stays_small_in_a_world_of_five_thousand_ships() {
     assert_eq!(w.1, WELCOME_SHIPS);
     let bytes = codec::encode(&w.0).unwrap();
     assert!(bytes.len() < 16 * 1024, "a Welcome of {} bytes", bytes.len());
+
+    // Ships beyond the Welcome's are told before the first snapshot that carries them: in
+    // the order of the outputs, every ship of every snapshot has had its class (5,000 ships
+    // 40 m apart: thousands in a 2 km view, and the budget brings new ones every tick).
+    let mut told = std::collections::HashSet::new();
+    let (mut seen, mut snapshots, mut late) = (std::collections::HashSet::new(), 0, Vec::new());
+    for _ in 0..30 {
+        rig.tick();
+        for o in std::mem::take(&mut rig.out) {
+            match o {
+                Output::Send { client, message: ServerMessage::Welcome(w) } if client == c => {
+                    told.extend(w.ships.iter().map(|s| s.id));
+                }
+                Output::Send { client, message: ServerMessage::Event(Event::ShipClasses { ships }) } if client == c => {
+                    assert!(ships.iter().all(|s| s.class == "dinghy"), "a class not the ship's: {ships:?}");
+                    assert!(ships.iter().all(|s| !told.contains(&s.id)), "a class told twice");
+                    told.extend(ships.iter().map(|s| s.id));
+                }
+                Output::Datagram { client, bytes } if client == c => {
+                    let Ok(ServerMessage::Snapshot(snap)) = codec::decode::<ServerMessage>(&bytes) else { continue };
+                    snapshots += 1;
+                    late.extend(snap.ships.iter().map(|s| s.id).filter(|id| !told.contains(id)));
+                    seen.extend(snap.ships.iter().map(|s| s.id));
+                }
+                _ => {}
+            }
+        }
+    }
+    assert!(snapshots >= 29, "{snapshots} snapshots");
+    assert!(seen.len() > 2 * WELCOME_SHIPS, "only {} ships seen: the test needs more than the Welcome's", seen.len());
+    assert!(
+        late.is_empty(),
+        "{} ships in snapshots before their class, e.g. {:?}",
+        late.len(),
+        &late[..late.len().min(5)]
+    );
 }

@@ -369,6 +369,11 @@ impl Session {
                     self.refuse(conn, "too many ships");
                 }
             }
+            E::ShipClasses { ships } => {
+                if !ships.iter().all(|s| self.ships.spawned(s.id, &s.class)) {
+                    self.refuse(conn, "too many ships");
+                }
+            }
             E::ShipRemoved { id } => self.ships.removed(id),
             E::WorldChanged { time_us, world_toml, sea_bands } => match self.world.change(&world_toml, &sea_bands) {
                 Ok(world) => self.emit(Event::WorldChanged { from_us: time_us, world, sea_bands }),

@@ -539,6 +539,11 @@ fn server_events_reach_the_driver_and_the_world() {
     assert_eq!(p.s.hull(8).beam_m, 4.0);
     p.s.handle(p.now, stream(Wire::ShipRemoved { id: 8 }));
     assert_eq!(p.s.hull(8), DEFAULT_HULL);
+    // Ships beyond the Welcome's, as they come into view.
+    let classes = vec![ShipClassOf { id: 900, class: "sloop".into() }, ShipClassOf { id: 901, class: "nope".into() }];
+    p.s.handle(p.now, stream(Wire::ShipClasses { ships: classes }));
+    assert_eq!(p.s.hull(900).beam_m, 4.0);
+    assert_eq!(p.s.hull(901), DEFAULT_HULL, "a class the Welcome did not name");
     let bang = Explosion { id: 3, time_us: 5_000_000, position: [1.0, 2.0], radius_m: 6.0, energy_j: 2e6 };
     p.s.handle(p.now, stream(bang.to_event()));
     let toml = world_toml(5.0);

@@ -257,8 +257,13 @@ impl<'a> Frame<'a> {
 
     /// Ship `id` of this tick, if it is in the frame.
     pub fn ship(&self, id: u32) -> Option<&ShipState> {
+        self.index_of(id).map(|i| &self.ships[i])
+    }
+
+    /// Where ship `id` is in [`Frame::ships`], if it is in the frame.
+    pub fn index_of(&self, id: u32) -> Option<usize> {
         let at = self.by_id.binary_search_by_key(&id, |e| e.0).ok()?;
-        Some(&self.ships[self.by_id[at].1 as usize])
+        Some(self.by_id[at].1 as usize)
     }
 }
 

@@ -180,6 +180,9 @@ impl Server {
             self.write(StoreOp::PutShip(Box::new(StoredShip { record, status: ShipStatus::Owned })));
         }
         let welcome = self.welcome(ship, token);
+        if let Some(s) = self.clients.sessions.get_mut(&client) {
+            s.classes_told = welcome.ships.iter().map(|c| c.id).collect();
+        }
         info!(%client, ship, resumed = resumed.is_some(), name = %hello.client_name, "welcomed");
         self.outputs.push_back(Output::Send { client, message: ServerMessage::Welcome(welcome) });
         if resumed.is_none() {

@@ -6,7 +6,7 @@
 //!
 //! A connection identifies its ship; nothing in a payload can.
 
-use std::collections::{BTreeMap, VecDeque};
+use std::collections::{BTreeMap, HashSet, VecDeque};
 use std::net::{IpAddr, SocketAddr};
 
 use swell_shared::buoyancy::ShipInput;
@@ -61,6 +61,9 @@ pub(super) struct Session {
     blocked_since: Option<WorldTime>,
     /// What it was sent of the ships in its view.
     pub interest: Interest,
+    /// The ships whose classes it was told (in its Welcome, a `ShipSpawned` or a
+    /// `ShipClasses`); a ship that leaves the world leaves the set.
+    pub classes_told: HashSet<u32>,
 }
 
 impl Session {
@@ -81,6 +84,7 @@ impl Session {
             abuse: Abuse::new(now),
             blocked_since: None,
             interest: Interest::default(),
+            classes_told: HashSet::new(),
         }
     }
 
@@ -397,11 +401,29 @@ impl Clients {
     }
 
     /// `message` to every welcomed client except `except`.
-    pub fn broadcast(&self, message: &ServerMessage, except: Option<ClientId>) -> Vec<Output> {
-        self.playing()
-            .filter(|(c, _)| Some(*c) != except)
-            .map(|(client, _)| Output::Send { client, message: message.clone() })
-            .collect()
+    ///
+    /// A `ShipSpawned` counts as telling each recipient the ship's class; a `ShipRemoved`
+    /// takes the ship out of every connection's classes told.
+    pub fn broadcast(&mut self, message: &ServerMessage, except: Option<ClientId>) -> Vec<Output> {
+        let (spawned, removed) = match message {
+            ServerMessage::Event(Event::ShipSpawned { id, .. }) => (Some(*id), None),
+            ServerMessage::Event(Event::ShipRemoved { id }) => (None, Some(*id)),
+            _ => (None, None),
+        };
+        let mut out = Vec::new();
+        for (client, s) in &mut self.sessions {
+            if let Some(id) = removed {
+                s.classes_told.remove(&id);
+            }
+            if s.ship().is_none() || Some(*client) == except {
+                continue;
+            }
+            if let Some(id) = spawned {
+                s.classes_told.insert(id);
+            }
+            out.push(Output::Send { client: *client, message: message.clone() });
+        }
+        out
     }
 
     /// Shots and world edits waiting, with the ship of the connection that sent them.

@@ -127,6 +127,15 @@ pub fn server_messages() -> Vec<(&'static str, ServerMessage)> {
             }),
         ),
         ("ship_spawned", ServerMessage::Event(Event::ShipSpawned { id: 5, class: "sloop".into() })),
+        (
+            "ship_classes",
+            ServerMessage::Event(Event::ShipClasses {
+                ships: vec![
+                    ShipClassOf { id: 300, class: "sloop".into() },
+                    ShipClassOf { id: 4_100, class: "frigate".into() },
+                ],
+            }),
+        ),
         ("ship_removed", ServerMessage::Event(Event::ShipRemoved { id: 4 })),
         (
             "migrate",

@@ -22,9 +22,9 @@
 use serde::{Deserialize, Serialize};
 
 /// Protocol version; a peer with another version is rejected.
-pub const PROTOCOL_VERSION: u32 = 2;
+pub const PROTOCOL_VERSION: u32 = 3;
 /// QUIC ALPN identifier.
-pub const ALPN: &[u8] = b"swell/2";
+pub const ALPN: &[u8] = b"swell/3";
 
 /// First message from a client on the reliable stream.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -63,8 +63,10 @@ pub struct Welcome {
     pub sea_bands: Vec<crate::sea::BandChoice>,
     /// The hull sizes of the world's ship classes, so a client draws each ship at its size.
     pub ship_classes: Vec<ShipClassInfo>,
-    /// The class of every ship in the world at the Welcome (later ones arrive as
-    /// [`Event::ShipSpawned`]).
+    /// The classes of the ships nearest the client's at the Welcome (at most 256, so that
+    /// the Welcome does not grow with the world); every other ship's arrives as
+    /// [`Event::ShipSpawned`] or [`Event::ShipClasses`] before the first snapshot that
+    /// carries it.
     pub ships: Vec<ShipClassOf>,
     /// Whether this server takes [`ClientMessage::EditWorld`] (an embedded local server does;
     /// a dedicated one does not unless started with `--allow-world-edits`).
@@ -238,6 +240,13 @@ pub enum Event {
         world_toml: String,
         /// The bands the server computes for the new world (see [`Welcome::sea_bands`]).
         sea_bands: Vec<crate::sea::BandChoice>,
+    },
+    /// The classes of ships in the client's view that it was not told yet: sent on the
+    /// stream before the first snapshot that carries them (a snapshot datagram may still
+    /// overtake it; a client draws such a ship at a default size until it arrives).
+    ShipClasses {
+        /// The ships and their classes (at most [`super::validate::MAX_SHIPS`]).
+        ships: Vec<ShipClassOf>,
     },
 }
 

@@ -97,6 +97,12 @@ pub fn server_messages() -> Vec<ServerMessage> {
         }),
         ServerMessage::Event(explosion),
         ServerMessage::Event(Event::ShipSpawned { id: 5, class: "sloop".into() }),
+        ServerMessage::Event(Event::ShipClasses {
+            ships: vec![
+                ShipClassOf { id: 700, class: "sloop".into() },
+                ShipClassOf { id: 9_000, class: "frigate".into() },
+            ],
+        }),
         ServerMessage::Event(Event::ShipRemoved { id: 4 }),
         ServerMessage::Event(Event::ServerShutdown { reason: "maintenance".into() }),
         ServerMessage::Event(Event::WorldChanged {

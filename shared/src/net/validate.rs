@@ -276,6 +276,16 @@ impl Validate for Event {
                 validate_explosion(*time_us, position, *radius_m, *energy_j)
             }
             Event::ShipSpawned { class, .. } => string("ShipSpawned.class", class, MAX_STRING_BYTES),
+            Event::ShipClasses { ships } => {
+                if ships.len() > MAX_SHIPS {
+                    return Err(ValidationError::TooMany {
+                        field: "ShipClasses.ships".into(),
+                        len: ships.len(),
+                        max: MAX_SHIPS,
+                    });
+                }
+                ships.iter().try_for_each(|s| string("ShipClasses.ships.class", &s.class, MAX_STRING_BYTES))
+            }
             Event::ShipRemoved { .. } => Ok(()),
             Event::Migrate { addr, cert_der, .. } => {
                 string("Migrate.addr", addr, MAX_STRING_BYTES)?;
