@@ -145,6 +145,9 @@ fn ghosts_leave_the_world_as_it_was() {
     assert_eq!(ships(&last), scene_ships, "ghost ships: {last}");
     assert_eq!(last["clients"], 0);
     assert!(join < 1.0, "a new client waited {join} s for its Welcome");
+    // Within 20%, and 0.2 ms: the during windows pose up to 8 more ships (the ghosts' own,
+    // while they last) and join and drop ~30 connections a tick, on a tick of a third of a
+    // millisecond (REPORT.md "Attacks" quotes the figures).
     assert!(during_ms <= calm_ms * 1.2 + 0.2, "tick mean {calm_ms:.2} ms before, {during_ms:.2} ms during");
 }
 
