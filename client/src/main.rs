@@ -6,6 +6,9 @@
 //! - `swell-client headless --connect ADDR:PORT --cert FILE [--duration S] [--json] ...`:
 //!   joins a server without a window, syncs its clock, checks the CPU sea against the server's,
 //!   interpolates snapshots and prints a summary ([`mod@headless`]; `--headless` is an alias).
+//! - `swell-client swarm --connect ADDR:PORT --cert FILE --clients N --duration S [--json]`:
+//!   N full protocol clients in one process, on one endpoint and one runtime, and a summary
+//!   of what they received ([`swarm`]; the load test's and the README's figures).
 //! - `swell-client offscreen --scene S --time T --width W --height H --out F.png [--camera
 //!   X,Y,Z --look-at X,Y,Z | --chase SHIP] [--shot X,Y,AGE]`: one frame without a window
 //!   ([`offscreen`]; `--offscreen` is an alias).
@@ -42,6 +45,7 @@ mod ship_mesh;
 mod ships;
 mod sky;
 mod sprays;
+mod swarm;
 mod timing;
 mod wake;
 mod window;
@@ -108,6 +112,11 @@ struct HeadlessArgs {
     /// Write one `tick sha256` line per decoded snapshot (canonical encoding) here.
     #[arg(long)]
     snapshot_log: Option<PathBuf>,
+    /// Write the poses this client reconstructs here: at each newest snapshot's world time,
+    /// one `time_us id x y z heading pitch roll` line per ship it shows (as
+    /// `swell-server --pose-log`).
+    #[arg(long)]
+    pose_log: Option<PathBuf>,
     /// Helm to send, -1 to 1.
     #[arg(long, default_value_t = 0.2, allow_hyphen_values = true)]
     helm: f32,
@@ -129,6 +138,32 @@ struct HeadlessArgs {
     /// Test aid: hostile datagrams to send each tick alongside the real ones.
     #[arg(long, default_value_t = 0, hide = true)]
     hostile: u32,
+}
+
+/// `swell-client swarm`: many clients in one process, for load tests.
+#[derive(Args, Debug)]
+struct SwarmArgs {
+    /// Server to join.
+    #[arg(long)]
+    connect: Option<SocketAddr>,
+    /// The server's certificate (DER, as written by `swell-server --cert-out`).
+    #[arg(long)]
+    cert: Option<PathBuf>,
+    /// Clients, 1 to 2000.
+    #[arg(long)]
+    clients: usize,
+    /// Seconds each client stays, from its Welcome.
+    #[arg(long, default_value_t = 10.0)]
+    duration: f64,
+    /// Milliseconds between two clients' starts.
+    #[arg(long, default_value_t = 10.0)]
+    ramp_ms: f64,
+    /// The server's view radius, m (only ships surely in view count for staleness).
+    #[arg(long, default_value_t = 2_000.0)]
+    view_radius_m: f64,
+    /// JSON lines on stdout: progress once a second and a final `{"summary": ...}`.
+    #[arg(long)]
+    json: bool,
 }
 
 /// `swell-client offscreen`: one frame of a scene without a window.
@@ -198,6 +233,8 @@ enum Command {
     /// Join a server without a window: clock sync, the CPU sea against the server's,
     /// interpolation, a summary (`--headless` is an alias).
     Headless(HeadlessArgs),
+    /// Many full protocol clients in one process: bytes, ships in view, staleness.
+    Swarm(SwarmArgs),
     /// One deterministic frame of a scene to a PNG (`--offscreen` is an alias).
     Offscreen(OffscreenCli),
     /// eWave on the CPU reference and the GPU side by side: ms/step and agreement.
@@ -265,6 +302,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         Some(Command::GpuCheck { scene, json }) => gpu_check::run(scene, json),
         Some(Command::EwaveBench(args)) => ewave_bench::run(&args),
         Some(Command::Headless(cli)) => headless(cli),
+        Some(Command::Swarm(cli)) => swarm(cli),
         Some(Command::Offscreen(cli)) => offscreen::run(offscreen::OffscreenArgs {
             scene: cli.scene.context("offscreen needs --scene SCENE")?,
             out: cli.out.context("offscreen needs --out FILE.png")?,
@@ -330,10 +368,32 @@ fn headless(cli: HeadlessArgs) -> anyhow::Result<()> {
         interp_delay_ms: cli.interp_delay_ms,
         clock_skew_ms: cli.clock_skew_ms,
         snapshot_log: cli.snapshot_log,
+        pose_log: cli.pose_log,
         script,
     };
     let rt = tokio::runtime::Builder::new_current_thread().enable_all().build()?;
     let summary = rt.block_on(headless::run(opts))?;
+    if cli.json {
+        println!("{summary}");
+    } else {
+        println!("{}", serde_json::to_string_pretty(&summary)?);
+    }
+    Ok(())
+}
+
+fn swarm(cli: SwarmArgs) -> anyhow::Result<()> {
+    let opts = swarm::Options {
+        connect: cli.connect.context("swarm needs --connect ADDR:PORT")?,
+        cert: cli.cert.context("swarm needs --cert FILE (the server prints its path)")?,
+        clients: cli.clients,
+        duration: cli.duration,
+        ramp_ms: cli.ramp_ms,
+        view_radius_m: cli.view_radius_m,
+        json: cli.json,
+    };
+    opts.check()?;
+    let rt = tokio::runtime::Builder::new_multi_thread().enable_all().build()?;
+    let summary = rt.block_on(swarm::run(opts))?;
     if cli.json {
         println!("{summary}");
     } else {

@@ -14,6 +14,7 @@ pub mod grid;
 pub mod health;
 pub mod link;
 pub mod options;
+pub mod pose_log;
 pub mod serve;
 pub mod signal;
 pub mod sim;

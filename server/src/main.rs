@@ -1,7 +1,7 @@
 //! `swell-server`: the Swell dedicated server.
 //!
 //! - `swell-server [--scene SCENE] [--bind ADDR:PORT] [--tick-hz HZ] [--port-file FILE]
-//!   [--cert-out FILE] [--duration S] [--json] [--full] [--threads N]` serves the world of a scene over QUIC: the sea
+//!   [--cert-out FILE] [--duration S] [--json] [--full] [--threads N] [--pose-log FILE]` serves the world of a scene over QUIC: the sea
 //!   and the ships it owns, posed by plane-fit buoyancy, at a low tick rate.
 //! - `swell-server --grid GRID --cell X,Y [--grid-secret-file FILE] [--store FILE] ...` runs
 //!   one cell of a grid of servers (see `swell_server::grid`).
@@ -84,6 +84,10 @@ struct RunArgs {
     /// Longest drain on SIGTERM or SIGINT, s.
     #[arg(long, default_value_t = 5.0, env = "SWELL_GRACE_S")]
     grace_s: f64,
+    /// After each tick, write one line per ship here: `time_us id x y z heading pitch roll`
+    /// (m, rad; world time of the tick).
+    #[arg(long)]
+    pose_log: Option<PathBuf>,
     /// Threads that pose the ships each tick (default: every core). The world is bitwise
     /// the same for any count.
     #[arg(long, env = "SWELL_THREADS")]
@@ -293,6 +297,7 @@ fn run(args: RunArgs) -> anyhow::Result<()> {
         grid,
         health_bind: args.health_port.map(|p| SocketAddr::new(bind.ip(), p)),
         grace: Duration::from_secs_f64(args.grace_s),
+        pose_log: args.pose_log,
     };
     let opts = ServerOptions {
         scene: load_scene(args.scene.as_ref())?,

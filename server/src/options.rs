@@ -50,10 +50,12 @@ pub struct Extras {
     pub health_bind: Option<SocketAddr>,
     /// The longest a shutdown (SIGTERM) may take to drain.
     pub grace: Duration,
+    /// Write every ship's pose after each tick here (`--pose-log`).
+    pub pose_log: Option<PathBuf>,
 }
 
 impl Default for Extras {
     fn default() -> Self {
-        Extras { grid: None, health_bind: None, grace: Duration::from_secs(5) }
+        Extras { grid: None, health_bind: None, grace: Duration::from_secs(5), pose_log: None }
     }
 }

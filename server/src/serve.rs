@@ -47,6 +47,7 @@ pub async fn serve_with(opts: ServerOptions, extras: Extras) -> anyhow::Result<(
         anyhow::bail!("--tick-hz {}: must be a rate in (0, 1000] Hz", opts.tick_hz);
     }
     let tick_us = ((1e6 / opts.tick_hz).round() as i64).max(1);
+    let pose_log = extras.pose_log.as_deref().map(crate::pose_log::PoseLog::create).transpose()?;
     let (server_config, cert) = tls::server_config()?;
     let endpoint =
         quinn::Endpoint::server(server_config, opts.bind).with_context(|| format!("binding {}", opts.bind))?;
@@ -127,8 +128,18 @@ pub async fn serve_with(opts: ServerOptions, extras: Extras) -> anyhow::Result<(
     agones.start().await;
     let acceptor = tokio::spawn(accept_loop(endpoint.clone(), tx.clone()));
     health.set_serving(true);
-    let mut driver =
-        Driver { core, clock, tx, rx, clients: HashMap::new(), grid, health, json: opts.json, commit_ms: None };
+    let mut driver = Driver {
+        core,
+        clock,
+        tx,
+        rx,
+        clients: HashMap::new(),
+        grid,
+        health,
+        json: opts.json,
+        commit_ms: None,
+        pose_log,
+    };
     let reason = driver.run(opts.duration).await;
     info!(reason, grace_s = extras.grace.as_secs_f64(), "shutting down");
     driver.health.set_draining();
@@ -162,6 +173,7 @@ struct Driver {
     health: std::sync::Arc<Health>,
     json: bool,
     commit_ms: Option<status::CommitMs>,
+    pose_log: Option<crate::pose_log::PoseLog>,
 }
 
 impl Driver {
@@ -188,17 +200,32 @@ impl Driver {
                     if self.core.timing().ticks > ticks {
                         window.add(t0.elapsed().as_secs_f64() * 1e3, self.core.timing().last_late_us);
                         self.health.ticked();
+                        self.log_poses();
                     }
                 }
                 _ = report.tick() => {
                     status::report(&self.core, &window, self.commit_ms, self.json);
                     window = TickStats::new(&self.core);
+                    if let Some(log) = self.pose_log.as_mut() {
+                        log.flush();
+                    }
                 }
                 _ = sleep_until(end) => return "duration reached",
                 _ = tokio::signal::ctrl_c() => return "SIGINT",
                 _ = term.recv() => return "SIGTERM",
             }
             self.dispatch();
+        }
+    }
+
+    /// Every ship's pose after the tick just run, to the pose log if there is one.
+    fn log_poses(&mut self) {
+        let Some(log) = self.pose_log.as_mut() else { return };
+        let sim = self.core.sim();
+        let t = sim.time().as_micros();
+        for s in sim.ships() {
+            let p = &s.ship.pose;
+            log.pose(t, s.id, p.position, p.heading, p.pitch, p.roll);
         }
     }
 

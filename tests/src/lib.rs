@@ -28,6 +28,7 @@ pub mod plot;
 pub mod query_study;
 pub mod replication;
 pub mod report;
+pub mod scale;
 pub mod sea_study;
 pub mod server_proc;
 pub mod soak;

@@ -22,6 +22,10 @@
 //!   the packed, delta-coded ship states for every ship in one view at every tick through
 //!   loss (bytes per ship update), and the interest choice for many clients (ships in view,
 //!   microseconds per client per tick, staleness against its bound), as JSON.
+//! - `swell-report scale [--ships 1000] [--clients 500] [--duration-s 20]`: a release
+//!   `swell-server` on a generated fleet and one `swell-client swarm` against it: the tick
+//!   with and without the clients, the cost per connection per tick and the swarm's summary,
+//!   as JSON. `swell-report fleet-scene --ships N --out FILE` writes such a scene.
 //! - `swell-report soak --minutes M`: players join, sail, fire and leave at random against a
 //!   real server; RSS over time, tick lateness and whether ships are conserved, as JSON.
 
@@ -32,7 +36,7 @@ use anyhow::Context;
 use clap::{Parser, Subcommand};
 use swell_shared::scene;
 use swell_tests::study::Size;
-use swell_tests::{attack, bench, buoyancy_study, ewave_report, gpu_study, replication, report, soak};
+use swell_tests::{attack, bench, buoyancy_study, ewave_report, gpu_study, replication, report, scale, soak};
 
 #[derive(Parser, Debug)]
 #[command(name = "swell-report", version, about = "Error against run time for Swell's numerical methods")]
@@ -119,6 +123,11 @@ enum Command {
     },
     /// Replication at scale: bytes per ship update and the interest choice's cost, as JSON.
     Replication(replication::ReplicationArgs),
+    /// A swarm of clients against a real server on a generated fleet: tick, cost per
+    /// connection, staleness, as JSON.
+    Scale(scale::ScaleArgs),
+    /// Writes a scene of `--ships` ships on a jittered lattice (the base scene's sea).
+    FleetScene(scale::FleetSceneArgs),
 }
 
 fn main() -> ExitCode {
@@ -211,6 +220,8 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             }
         }
         Command::Replication(a) => println!("{}", replication::run(&a)?),
+        Command::Scale(a) => println!("{}", scale::run(&a)?),
+        Command::FleetScene(a) => println!("{}", scale::write_fleet_scene(&a)?),
         Command::Soak(a) => {
             let r = soak::run(&a)?;
             println!("{r}");

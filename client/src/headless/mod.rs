@@ -47,6 +47,10 @@ pub struct Options {
     pub clock_skew_ms: f64,
     /// Write `tick digest` lines of every snapshot taken here.
     pub snapshot_log: Option<PathBuf>,
+    /// Write the poses the client reconstructs here (`--pose-log`): at each newest
+    /// snapshot's world time, one `time_us id x y z heading pitch roll` line per ship it
+    /// shows, the server's pose log's format.
+    pub pose_log: Option<PathBuf>,
     /// The test knobs' commands.
     pub script: Script,
 }
@@ -60,6 +64,7 @@ pub async fn run(opts: Options) -> anyhow::Result<serde_json::Value> {
         Some(p) => Some(std::fs::File::create(p).with_context(|| format!("creating {}", p.display()))?),
         None => None,
     };
+    let pose_log = opts.pose_log.as_deref().map(swell_server::pose_log::PoseLog::create).transpose()?;
     let endpoint = net::client_endpoint()?;
     let mut link = net::Link::spawn(endpoint.clone(), clock);
     let target = Target { addr: opts.connect.to_string(), cert_der, resume_token: opts.resume };
@@ -68,7 +73,8 @@ pub async fn run(opts: Options) -> anyhow::Result<serde_json::Value> {
     let mut session = Session::new(config, clock.now());
     let mut script = script::Running::new(opts.script.clone());
     session.handle(clock.now(), Input::Command(script.start()));
-    let mut run = Run { measure: None, log, joined_at: None, next_report: 0, migrations: Vec::new(), shutdown: None };
+    let mut run =
+        Run { measure: None, log, pose_log, joined_at: None, next_report: 0, migrations: Vec::new(), shutdown: None };
     let end = loop {
         while let Some(out) = session.poll_output() {
             let ping = match &out {
@@ -155,6 +161,7 @@ struct Run {
     /// Built at the first Welcome (it needs the world).
     measure: Option<Measure>,
     log: Option<std::fs::File>,
+    pose_log: Option<swell_server::pose_log::PoseLog>,
     joined_at: Option<LocalTime>,
     /// Next JSON line, us after the Welcome.
     next_report: i64,
@@ -182,6 +189,15 @@ impl Run {
                 Event::Snapshot { conn, snapshot, newest } => {
                     if let (Some(m), Some(ship)) = (self.measure.as_mut(), session.own_ship()) {
                         m.on_snapshot(conn, &snapshot, newest, ship)?;
+                    }
+                    if let (Some(log), true) = (self.pose_log.as_mut(), newest) {
+                        let t = snapshot.server_time_us;
+                        for &id in session.ships() {
+                            if let Some(s) = session.ship_at(id, t) {
+                                let (h, p, r) = (f64::from(s.heading), f64::from(s.pitch), f64::from(s.roll));
+                                log.pose(t, id, s.position, h, p, r);
+                            }
+                        }
                     }
                 }
                 Event::ClockSample(s) => {
