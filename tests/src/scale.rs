@@ -206,15 +206,18 @@ pub fn run(a: &ScaleArgs) -> anyhow::Result<Value> {
     let swarm_wall_s = started.elapsed().as_secs_f64();
     let lines = server.lines();
     let idle = tick_figures(&lines[..idle_lines], Some(0), 1);
-    let loaded = tick_figures(&lines, Some(a.clients as u64), 0);
+    // The seconds with the most clients on (every client, unless some were refused).
+    let most = lines.iter().filter_map(|l| l["clients"].as_u64()).max().unwrap_or(0);
+    let loaded = tick_figures(&lines, Some(most), 0);
     let cost = match (idle["tick_mean_ms"].as_f64(), loaded["tick_mean_ms"].as_f64()) {
-        (Some(i), Some(l)) if a.clients > 0 => Some((l - i) / a.clients as f64),
+        (Some(i), Some(l)) if most > 0 => Some((l - i) / most as f64),
         _ => None,
     };
     Ok(json!({
         "ships_in_scene": a.ships,
         "side_m": a.side_m,
         "clients": a.clients,
+        "clients_on_at_most": most,
         "idle": idle,
         "loaded": loaded,
         "cost_ms_per_client_per_tick": cost,
