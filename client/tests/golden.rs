@@ -1,13 +1,17 @@
 //! Golden images on a real adapter (lavapipe in CI): offscreen frames of a few scenes and sun
-//! angles against committed PNGs, by mean absolute error. On failure the actual and the
-//! difference images are written beside the golden ones (`*.actual.png`, `*.diff.png`).
+//! angles against committed PNGs, by three measures (`common::diff`): the whole frame's mean
+//! error, the fraction of pixels that are off, and the worst 16 x 16 tile's mean error, so a
+//! ship, a wake or a sky that is wrong fails even where the whole frame's mean barely moves.
+//! On failure the actual and the difference images are written beside the golden ones
+//! (`*.actual.png`, `*.diff.png`). Negative tests render the golden views with one thing
+//! changed (no ships, no wake, another sun) and assert that the metric rejects each.
 
 use std::path::Path;
 use std::process::Command;
 
 mod common;
 
-use common::{mean_error, read_png, root};
+use common::{diff, read_png, root, Diff};
 
 fn write_png(path: &Path, rgba: &[u8], w: u32, h: u32) {
     let mut enc = png::Encoder::new(std::io::BufWriter::new(std::fs::File::create(path).unwrap()), w, h);
@@ -16,9 +20,25 @@ fn write_png(path: &Path, rgba: &[u8], w: u32, h: u32) {
     enc.write_header().unwrap().write_image_data(rgba).unwrap();
 }
 
-/// Mean absolute error per channel (0-255) allowed: the frames are deterministic on one
-/// driver; this leaves room for another LLVM's rounding, not for a changed picture.
-const MAX_MEAN_ERROR: f64 = 1.5;
+// What a golden frame may differ by, each about twice what the goldens measure against
+// themselves re-rendered on lavapipe (Mesa's software Vulkan, the CI driver): room for
+// rounding, not for a changed picture. Re-rendered, three goldens are the same to the bit;
+// the explosion's and the storm's frames differ by a few levels in a few pixels (`cargo test
+// -p swell-client --test golden -- --nocapture` prints each golden's three measures). A
+// driver whose rounding differs more (another LLVM, a GPU) needs goldens of its own.
+
+/// The whole frame's mean error per channel, 0-255 (measured: 0.003, explosion and storm).
+const MAX_MEAN_ERROR: f64 = 0.006;
+/// The fraction of pixels off by more than `common::OFF_LEVEL` (measured: 2 pixels of the
+/// 57,600, the explosion; allowed: 4).
+const MAX_OFF_FRACTION: f64 = 4.0 / (320.0 * 180.0);
+/// The worst 16 x 16 tile's mean error per channel, 0-255 (measured: 0.62, the explosion).
+const MAX_WORST_TILE: f64 = 1.25;
+
+/// Whether `d` is within what a golden frame may differ by.
+fn within(d: &Diff) -> bool {
+    d.mean <= MAX_MEAN_ERROR && d.off_fraction <= MAX_OFF_FRACTION && d.worst_tile <= MAX_WORST_TILE
+}
 
 /// The golden frames: name, scene, extra offscreen arguments (camera, sun, shots), all at
 /// t = 100 s and 320 x 180 (`README.md`, "Golden images", has the commands that made them).
@@ -59,10 +79,15 @@ const GOLDENS: &[(&str, &str, &[&str])] = &[
     ),
 ];
 
-fn render(scene: &str, time: &str, extra: &[&str], out: &Path) -> std::process::Output {
+/// A scene file of the repository.
+fn scene_file(scene: &str) -> std::path::PathBuf {
+    root().join(format!("scenes/{scene}.toml"))
+}
+
+fn render(scene: &Path, time: &str, extra: &[&str], out: &Path) -> std::process::Output {
     Command::new(env!("CARGO_BIN_EXE_swell-client"))
         .args(["offscreen", "--scene"])
-        .arg(root().join(format!("scenes/{scene}.toml")))
+        .arg(scene)
         .args(["--time", time, "--width", "320", "--height", "180"])
         .args(extra)
         .arg("--out")
@@ -72,11 +97,36 @@ fn render(scene: &str, time: &str, extra: &[&str], out: &Path) -> std::process::
         .unwrap()
 }
 
-fn check(name: &str) {
+/// The golden named `name`: its scene and extra arguments.
+fn golden(name: &str) -> (&'static str, &'static [&'static str]) {
     let (_, scene, extra) = GOLDENS.iter().find(|g| g.0 == name).expect("a golden");
+    (scene, extra)
+}
+
+/// Renders `scene` at t = `time` with the arguments `extra` and returns its pixels, or
+/// panics with the client's error.
+fn frame(scene: &Path, time: &str, extra: &[&str], out: &Path) -> (Vec<u8>, u32, u32) {
+    let o = render(scene, time, extra, out);
+    assert!(
+        o.status.success(),
+        "offscreen render failed (is a Vulkan driver installed?): {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let px = read_png(out);
+    let _ = std::fs::remove_file(out);
+    px
+}
+
+/// A temporary file name of this process.
+fn temp(name: &str) -> std::path::PathBuf {
+    std::env::temp_dir().join(format!("swell-golden-{}-{name}", std::process::id()))
+}
+
+fn check(name: &str) {
+    let (scene, extra) = golden(name);
     let golden = root().join(format!("client/tests/golden/{name}.png"));
     let actual = golden.with_extension("actual.png");
-    let out = render(scene, "100", extra, &actual);
+    let out = render(&scene_file(scene), "100", extra, &actual);
     assert!(
         out.status.success(),
         "offscreen render failed (is a Vulkan driver installed?): {}",
@@ -85,24 +135,33 @@ fn check(name: &str) {
     let (want, w, h) = read_png(&golden);
     let (got, gw, gh) = read_png(&actual);
     assert_eq!((w, h), (gw, gh));
-    let mut diff = vec![255u8; got.len()];
-    let mut sum = 0u64;
-    for (i, (a, b)) in got.iter().zip(&want).enumerate() {
-        if i % 4 != 3 {
-            let d = a.abs_diff(*b);
-            sum += d as u64;
-            diff[i] = d.saturating_mul(8);
-        }
-    }
-    let mean = sum as f64 / (w * h * 3) as f64;
-    if mean > MAX_MEAN_ERROR {
-        write_png(&golden.with_extension("diff.png"), &diff, w, h);
+    let d = diff(&got, &want, w, h);
+    println!("{name}: {d}");
+    if !within(&d) {
+        let picture: Vec<u8> = got
+            .iter()
+            .zip(&want)
+            .enumerate()
+            .map(|(i, (a, b))| if i % 4 == 3 { 255 } else { a.abs_diff(*b).saturating_mul(8) })
+            .collect();
+        write_png(&golden.with_extension("diff.png"), &picture, w, h);
         panic!(
-            "{name}: mean error {mean:.3} (allowed {MAX_MEAN_ERROR}); see {} and the .diff.png beside it",
+            "{name}: {d} (allowed: mean {MAX_MEAN_ERROR}, {:.4}% off, tile {MAX_WORST_TILE}); see {} and \
+             the .diff.png beside it",
+            MAX_OFF_FRACTION * 100.0,
             actual.display()
         );
     }
     let _ = std::fs::remove_file(&actual);
+}
+
+/// Asserts that the metric rejects `frame` against the golden `name`: `what` is what differs.
+fn rejected(name: &str, frame: &[u8], what: &str) -> Diff {
+    let (want, w, h) = read_png(&root().join(format!("client/tests/golden/{name}.png")));
+    let d = diff(frame, &want, w, h);
+    println!("{name} with {what}: {d}");
+    assert!(!within(&d), "{name} with {what} passes as the golden frame ({d}): the metric cannot see it");
+    d
 }
 
 #[test]
@@ -132,16 +191,77 @@ fn explosion() {
 
 #[test]
 fn a_changed_picture_fails() {
-    // The metric can fail: another time of the same view is far from the golden frame.
-    let golden = root().join("client/tests/golden/hull_open_ocean.png");
-    let other = std::env::temp_dir().join(format!("swell-golden-other-{}.png", std::process::id()));
-    let out = render("open_ocean", "130", GOLDENS[0].2, &other);
-    assert!(out.status.success());
-    let ((a, ..), (b, ..)) = (read_png(&golden), read_png(&other));
-    let mean = mean_error(&a, &b);
-    assert!(
-        mean > 2.0 * MAX_MEAN_ERROR,
-        "a different frame is within {mean:.3} of the golden one: the metric cannot fail"
-    );
-    let _ = std::fs::remove_file(other);
+    // Another time of the same view: the whole sea has moved on.
+    let (scene, extra) = golden("hull_open_ocean");
+    let (later, ..) = frame(&scene_file(scene), "130", extra, &temp("later.png"));
+    let d = rejected("hull_open_ocean", &later, "the sea 30 s later");
+    assert!(d.mean > 2.0 * MAX_MEAN_ERROR, "{d}");
+}
+
+#[test]
+fn a_missing_ship_fails() {
+    // The storm from the brigantine's deck without the galleon it looks at (a few hundred
+    // of the 57,600 pixels; its wake goes with it): the whole-frame mean moves by little
+    // (measured: mean 0.41, under
+    // the whole-frame bound of 1.5 this test had before), the tiles over the hull do not
+    // (worst tile 30.4).
+    let text = std::fs::read_to_string(scene_file("storm")).unwrap();
+    let first = text.find("\n[[ships]]").expect("the storm has ships");
+    let second = first + 1 + text[first + 1..].find("\n[[ships]]").expect("two ships");
+    assert!(text[first..second].contains("\"galleon\""), "the storm's first ship is the galleon");
+    let scene = temp("no_galleon.toml");
+    std::fs::write(&scene, format!("{}{}", &text[..first], &text[second..])).unwrap();
+    // The brigantine, the scene's second ship, is now its first.
+    let (_, extra) = golden("storm_deck");
+    assert_eq!(extra[..2], ["--chase", "1"]);
+    let extra: Vec<&str> = ["--chase", "0"].into_iter().chain(extra[2..].iter().copied()).collect();
+    let (empty, ..) = frame(&scene, "100", &extra, &temp("no_galleon.png"));
+    let _ = std::fs::remove_file(&scene);
+    rejected("storm_deck", &empty, "no galleon");
+}
+
+#[test]
+fn a_missing_wake_fails() {
+    // The sloop's wake golden with no interactive waves before the frame (eWave takes no
+    // step): the ship is there, its Kelvin waves and turbulent wake are not.
+    let (scene, extra) = golden("wake_harbor");
+    let extra: Vec<&str> = extra.iter().copied().chain(["--wake-spin-up-s", "0"]).collect();
+    let (no_wake, ..) = frame(&scene_file(scene), "100", &extra, &temp("no_wake.png"));
+    rejected("wake_harbor", &no_wake, "no wake");
+}
+
+#[test]
+fn a_wrong_sky_fails() {
+    // The storm from the deck with the sun 5 degrees higher (30 instead of 25): a brighter
+    // sky and a changed light on the sea, yet no pixel off by more than `common::OFF_LEVEL`
+    // (measured: mean 8.7, 0 pixels off, worst tile 13.2); the mean and the tiles see it.
+    let (scene, extra) = golden("storm_deck");
+    let at = extra.iter().position(|a| *a == "--sun-elevation-deg").expect("the storm golden sets the sun") + 1;
+    let mut extra = extra.to_vec();
+    extra[at] = "30";
+    let (sky, ..) = frame(&scene_file(scene), "100", &extra, &temp("sky.png"));
+    rejected("storm_deck", &sky, "the sun at 30 degrees");
+}
+
+#[test]
+fn the_measures_see_a_local_defect() {
+    // No render: a 320 x 180 frame with a 20 x 20 block (a small ship) 40 levels off, where
+    // the whole frame's mean moves by 0.28 of a level.
+    let (w, h) = (320u32, 180u32);
+    let a = vec![100u8; (w * h * 4) as usize];
+    let mut b = a.clone();
+    for y in 50..70 {
+        for x in 100..120 {
+            let i = ((y * w + x) * 4) as usize;
+            b[i..i + 3].copy_from_slice(&[140, 140, 140]);
+        }
+    }
+    assert!(within(&diff(&a, &a, w, h)));
+    let d = diff(&a, &b, w, h);
+    assert!((d.mean - 400.0 * 40.0 / 57_600.0).abs() < 1e-9, "{d}");
+    assert!((d.off_fraction - 400.0 / 57_600.0).abs() < 1e-12, "{d}");
+    // The block straddles four tiles; the worst holds 12 x 14 of its 256 pixels (x 100..112
+    // in the tile from 96, y 50..64 in the tile from 48).
+    assert!((d.worst_tile - 40.0 * 12.0 * 14.0 / 256.0).abs() < 1e-9, "{d}");
+    assert!(!within(&d), "{d}");
 }
