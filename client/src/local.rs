@@ -13,8 +13,8 @@ use crate::session::{Config, Event, Session, Target};
 use crate::window;
 
 /// The main job: an embedded server on the default scene, joined over QUIC like any other,
-/// and the window drawing its sea and ships.
-pub fn run(frames: Option<u64>, json: bool) -> anyhow::Result<()> {
+/// and the window drawing its sea and ships (`save_frame`: see [`window::run`]).
+pub fn run(frames: Option<u64>, save_frame: Option<PathBuf>, json: bool) -> anyhow::Result<()> {
     const DEFAULT_SCENE: &str = include_str!("../../scenes/open_ocean.toml");
     let scene = scene::parse(DEFAULT_SCENE, "built-in open_ocean.toml")?;
     let dir = std::env::temp_dir().join(format!("swell-local-{}", std::process::id()));
@@ -48,14 +48,20 @@ pub fn run(frames: Option<u64>, json: bool) -> anyhow::Result<()> {
     }
     std::thread::sleep(std::time::Duration::from_millis(50));
     let addr = std::fs::read_to_string(&port_file)?.trim().parse()?;
-    let result = windowed(addr, cert, frames, json);
+    let result = windowed(addr, cert, frames, save_frame, json);
     let _ = std::fs::remove_dir_all(&dir);
     result
 }
 
 /// A window on a server: the window thread owns the session and the network driver runs on
 /// a thread of its own; the window waits for the Welcome's world, then draws.
-pub fn windowed(connect: SocketAddr, cert: PathBuf, frames: Option<u64>, json: bool) -> anyhow::Result<()> {
+pub fn windowed(
+    connect: SocketAddr,
+    cert: PathBuf,
+    frames: Option<u64>,
+    save_frame: Option<PathBuf>,
+    json: bool,
+) -> anyhow::Result<()> {
     let cert_der =
         std::fs::read(&cert).with_context(|| format!("reading the server certificate {}", cert.display()))?;
     let clock = LocalClock::new(0);
@@ -76,7 +82,7 @@ pub fn windowed(connect: SocketAddr, cert: PathBuf, frames: Option<u64>, json: b
         }
         std::thread::sleep(std::time::Duration::from_millis(20));
     };
-    let (drawn, frame_ms) = window::run(world, client, frames)?;
+    let (drawn, frame_ms) = window::run(world, client, frames, save_frame)?;
     if json {
         println!("{}", serde_json::json!({ "frames": drawn, "frame_ms": frame_ms }));
     } else {

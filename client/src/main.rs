@@ -79,6 +79,10 @@ struct WindowArgs {
     /// Print one JSON line with the frames drawn and the mean frame time at exit.
     #[arg(long)]
     json: bool,
+    /// Write the last frame (the `--frames`th) as a PNG, copied from the window's surface
+    /// texture just before it is presented (the window test checks its sky, sea and ship).
+    #[arg(long, requires = "frames")]
+    save_frame: Option<PathBuf>,
 }
 
 /// `swell-client headless`: join a server without a window and measure.
@@ -291,9 +295,9 @@ fn window(w: WindowArgs) -> anyhow::Result<()> {
     match w.connect {
         Some(connect) => {
             let cert = w.cert.context("--connect needs --cert FILE (the server prints its path)")?;
-            local::windowed(connect, cert, w.frames, w.json)
+            local::windowed(connect, cert, w.frames, w.save_frame, w.json)
         }
-        None => local::run(w.frames, w.json),
+        None => local::run(w.frames, w.save_frame, w.json),
     }
 }
 

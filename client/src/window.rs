@@ -1,6 +1,7 @@
 //! The window: the sea drawn every frame at the world's time, the ships where the server
-//! puts them, and the tuning panel. `--frames N` closes it after N frames (the window test
-//! under Xvfb uses it).
+//! puts them, and the tuning panel. `--frames N` closes it after N frames, and
+//! `--save-frame FILE` writes the last of them as presented (the window test under Xvfb uses
+//! both).
 //!
 //! Keys: A/D helm, W/S sail, Space fires at the point the camera looks at, C cycles the
 //! cameras (follow, orbit, chase, free), arrows turn the orbit and free cameras, I/K, J/L and
@@ -82,6 +83,8 @@ struct App {
     /// The session with the server, owned by this thread; its driver runs on another.
     client: Client,
     frames_limit: Option<u64>,
+    /// Where to write the last frame of `frames_limit`, copied from the surface texture.
+    save_frame: Option<std::path::PathBuf>,
     frames: u64,
     view: View,
     live_gpu: Option<Running>,
@@ -237,8 +240,22 @@ impl App {
             .find(|f| f.is_srgb())
             .or(caps.formats.first().copied())
             .context("the surface supports no format")?;
+        let mut usage = wgpu::TextureUsages::RENDER_ATTACHMENT;
+        if self.save_frame.is_some() {
+            // The frame is copied from the surface texture itself: what is presented.
+            anyhow::ensure!(
+                caps.usages.contains(wgpu::TextureUsages::COPY_SRC),
+                "--save-frame: this surface's textures cannot be copied from (usages {:?})",
+                caps.usages
+            );
+            anyhow::ensure!(
+                surface_rgba(format).is_some(),
+                "--save-frame: the surface's format {format:?} is not 8-bit RGBA or BGRA"
+            );
+            usage |= wgpu::TextureUsages::COPY_SRC;
+        }
         let config = wgpu::SurfaceConfiguration {
-            usage: wgpu::TextureUsages::RENDER_ATTACHMENT,
+            usage,
             format,
             width: size.width.max(1),
             height: size.height.max(1),
@@ -374,9 +391,26 @@ impl App {
         let (device, queue) = (running.renderer.device().clone(), running.renderer.queue().clone());
         running.panel.paint(ui_frame, &running.window, &device, &queue, &mut encoder, &target, writes);
         running.renderer.finish_frame(&mut encoder);
+        // The last frame of `--frames`, copied out in the same submission, before present.
+        let save = self.save_frame.as_ref().filter(|_| self.frames_limit == Some(self.frames + 1));
+        let readback = save.map(|path| (path, copy_out(&device, &mut encoder, &texture.texture)));
         queue.submit([encoder.finish()]);
         running.renderer.after_submit();
         queue.present(texture);
+        if let Some((path, (buffer, row))) = readback {
+            let data: Vec<u8> = crate::gpu::read_mapped(&device, &buffer)?;
+            let (w, h) = (running.config.width, running.config.height);
+            let bgra = !surface_rgba(running.config.format).expect("checked at open");
+            let mut rgba = Vec::with_capacity((w * h * 4) as usize);
+            for y in 0..h as usize {
+                for p in data[y * row as usize..][..(w * 4) as usize].chunks_exact(4) {
+                    rgba.extend_from_slice(&if bgra { [p[2], p[1], p[0], p[3]] } else { [p[0], p[1], p[2], p[3]] });
+                }
+            }
+            crate::offscreen::write_png(path, &rgba, (w, h))
+                .with_context(|| format!("--save-frame: writing {}", path.display()))?;
+            eprintln!("swell-client: frame {} ({w}x{h}) saved to {}", self.frames + 1, path.display());
+        }
         // Sun and exposure from the panel; the camera itself follows the ship.
         self.view.sun_elevation = view.sun_elevation;
         self.view.sun_azimuth = view.sun_azimuth;
@@ -397,6 +431,33 @@ impl App {
         let target = [v.camera[0] + dir[0] / h * dist * h, v.camera[1] + dir[1] / h * dist * h];
         self.client.command(Command::Fire { target });
     }
+}
+
+/// Whether an 8-bit surface format is RGBA (true) or BGRA (false); None for any other.
+fn surface_rgba(format: wgpu::TextureFormat) -> Option<bool> {
+    use wgpu::TextureFormat as F;
+    match format {
+        F::Rgba8Unorm | F::Rgba8UnormSrgb => Some(true),
+        F::Bgra8Unorm | F::Bgra8UnormSrgb => Some(false),
+        _ => None,
+    }
+}
+
+/// Records a copy of `texture` (4 bytes a pixel) into a readback buffer; returns the buffer
+/// and its bytes per row (padded to wgpu's copy alignment).
+fn copy_out(device: &wgpu::Device, encoder: &mut wgpu::CommandEncoder, texture: &wgpu::Texture) -> (wgpu::Buffer, u32) {
+    let (w, h) = (texture.width(), texture.height());
+    let row = (w * 4).div_ceil(wgpu::COPY_BYTES_PER_ROW_ALIGNMENT) * wgpu::COPY_BYTES_PER_ROW_ALIGNMENT;
+    let buffer = crate::bindings::readback_buffer(device, "saved frame", u64::from(row * h));
+    encoder.copy_texture_to_buffer(
+        texture.as_image_copy(),
+        wgpu::TexelCopyBufferInfo {
+            buffer: &buffer,
+            layout: wgpu::TexelCopyBufferLayout { offset: 0, bytes_per_row: Some(row), rows_per_image: Some(h) },
+        },
+        texture.size(),
+    );
+    (buffer, row)
 }
 
 /// The planner's client plan for a session's world seen from `view` in a window `height_px`
@@ -537,15 +598,23 @@ impl ApplicationHandler for App {
 }
 
 /// Opens the window and draws `world`'s sea until closed (or for `frames` frames), at the
-/// session's server time and with its ships; quits the session at the end. Returns the
-/// frames drawn and the mean frame time.
-pub fn run(world: WorldParams, client: Client, frames: Option<u64>) -> anyhow::Result<(u64, f64)> {
+/// session's server time and with its ships; quits the session at the end. With `frames`
+/// and `save_frame`, the last frame is written there as a PNG (copied from the surface
+/// texture before it is presented; an error where the surface cannot be copied from).
+/// Returns the frames drawn and the mean frame time.
+pub fn run(
+    world: WorldParams,
+    client: Client,
+    frames: Option<u64>,
+    save_frame: Option<std::path::PathBuf>,
+) -> anyhow::Result<(u64, f64)> {
     let event_loop = EventLoop::new().context("no display (set DISPLAY, or run under xvfb-run)")?;
     let world_version = client.session.world_version();
     let mut app = App {
         world,
         client,
         frames_limit: frames,
+        save_frame,
         frames: 0,
         view: View::default(),
         live_gpu: None,
