@@ -397,9 +397,8 @@ impl App {
         queue.submit([encoder.finish()]);
         running.renderer.after_submit();
         queue.present(texture);
-        if let Some((path, (buffer, row))) = readback {
+        if let Some((path, (buffer, row, (w, h)))) = readback {
             let data: Vec<u8> = crate::gpu::read_mapped(&device, &buffer)?;
-            let (w, h) = (running.config.width, running.config.height);
             let bgra = !surface_rgba(running.config.format).expect("checked at open");
             let mut rgba = Vec::with_capacity((w * h * 4) as usize);
             for y in 0..h as usize {
@@ -443,9 +442,13 @@ fn surface_rgba(format: wgpu::TextureFormat) -> Option<bool> {
     }
 }
 
-/// Records a copy of `texture` (4 bytes a pixel) into a readback buffer; returns the buffer
-/// and its bytes per row (padded to wgpu's copy alignment).
-fn copy_out(device: &wgpu::Device, encoder: &mut wgpu::CommandEncoder, texture: &wgpu::Texture) -> (wgpu::Buffer, u32) {
+/// Records a copy of `texture` (4 bytes a pixel) into a readback buffer; returns the buffer,
+/// its bytes per row (padded to wgpu's copy alignment) and the texture's width and height.
+fn copy_out(
+    device: &wgpu::Device,
+    encoder: &mut wgpu::CommandEncoder,
+    texture: &wgpu::Texture,
+) -> (wgpu::Buffer, u32, (u32, u32)) {
     let (w, h) = (texture.width(), texture.height());
     let row = (w * 4).div_ceil(wgpu::COPY_BYTES_PER_ROW_ALIGNMENT) * wgpu::COPY_BYTES_PER_ROW_ALIGNMENT;
     let buffer = crate::bindings::readback_buffer(device, "saved frame", u64::from(row * h));
@@ -457,7 +460,7 @@ fn copy_out(device: &wgpu::Device, encoder: &mut wgpu::CommandEncoder, texture: 
         },
         texture.size(),
     );
-    (buffer, row)
+    (buffer, row, (w, h))
 }
 
 /// The planner's client plan for a session's world seen from `view` in a window `height_px`
