@@ -180,6 +180,13 @@ mod tests {
         let mut slow = Abuse::new(t(0));
         // One offence every 100 ms (10 a second) is forgiven faster than it adds up.
         assert!((0..10_000).all(|k| !slow.offend(t(100 * k))));
+        // Exactly what quiet forgives: 390 offences, 2 s of quiet (80 forgiven), then 85 more
+        // is a score of 395, under the limit; 6 more pass it. (Each of the mutants cargo-mutants
+        // found alive, forgiveness as `dt / rate`, `dt + rate` or `+ dt * rate`, fails here.)
+        let mut a = Abuse::new(t(0));
+        assert!((0..390).all(|_| !a.offend(t(0))));
+        assert!((0..85).all(|_| !a.offend(t(2_000))), "2 s of quiet forgive 80");
+        assert_eq!((0..10).take_while(|_| !a.offend(t(2_000))).count(), 5, "the sixth more passes 400");
     }
 
     #[test]
@@ -189,5 +196,11 @@ mod tests {
         assert_eq!(shown, LOG_LINES_PER_WINDOW as usize);
         assert_eq!(g.allow("y", t(0)), Some(0), "kinds are gated apart");
         assert_eq!(g.allow("x", t(10_000)), Some(990), "the next window says how many were held back");
+        // Late in a world's time the window is still 10 s from its start.
+        let mut g = LogGate::default();
+        let late = 1_000_000_000; // 1e6 s
+        assert_eq!((0..11).filter(|k| g.allow("x", t(late + k * 900)).is_some()).count(), 10);
+        assert_eq!(g.allow("x", t(late + 9_999)), None, "the eleventh within 10 s is held back");
+        assert_eq!(g.allow("x", t(late + 10_000)), Some(2), "then the window opens again");
     }
 }
