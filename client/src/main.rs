@@ -8,7 +8,7 @@
 //!   interpolates snapshots and prints a summary ([`mod@headless`]; `--headless` is an alias).
 //! - `swell-client swarm --connect ADDR:PORT --cert FILE --clients N --duration S [--json]`:
 //!   N full protocol clients in one process, on one endpoint and one runtime, and a summary
-//!   of what they received ([`swarm`]; the load test's and the README's figures).
+//!   of what they received ([`mod@swarm`]; the load test's and the README's figures).
 //! - `swell-client offscreen --scene S --time T --width W --height H --out F.png [--camera
 //!   X,Y,Z --look-at X,Y,Z | --chase SHIP] [--shot X,Y,AGE]`: one frame without a window
 //!   ([`offscreen`]; `--offscreen` is an alias).
