@@ -394,3 +394,62 @@ pub fn read_mapped<T: Pod>(device: &wgpu::Device, buffer: &wgpu::Buffer) -> anyh
     buffer.unmap();
     Ok(out)
 }
+
+/// A copy of an 8-bit, 4-channel texture into a readback buffer, recorded on an encoder
+/// (its rows padded to wgpu's copy alignment).
+#[derive(Debug)]
+pub struct TextureReadback {
+    buffer: wgpu::Buffer,
+    row: u32,
+    width: u32,
+    height: u32,
+}
+
+impl TextureReadback {
+    /// Records the copy of all of `texture` on `encoder`.
+    pub fn record(
+        device: &wgpu::Device,
+        encoder: &mut wgpu::CommandEncoder,
+        texture: &wgpu::Texture,
+        label: &str,
+    ) -> Self {
+        let (width, height) = (texture.width(), texture.height());
+        let row = (width * 4).div_ceil(wgpu::COPY_BYTES_PER_ROW_ALIGNMENT) * wgpu::COPY_BYTES_PER_ROW_ALIGNMENT;
+        let buffer = crate::bindings::readback_buffer(device, label, u64::from(row * height));
+        encoder.copy_texture_to_buffer(
+            texture.as_image_copy(),
+            wgpu::TexelCopyBufferInfo {
+                buffer: &buffer,
+                layout: wgpu::TexelCopyBufferLayout {
+                    offset: 0,
+                    bytes_per_row: Some(row),
+                    rows_per_image: Some(height),
+                },
+            },
+            texture.size(),
+        );
+        TextureReadback { buffer, row, width, height }
+    }
+
+    /// The texture's width and height.
+    pub fn size(&self) -> (u32, u32) {
+        (self.width, self.height)
+    }
+
+    /// Once the copy is submitted: the pixels as RGBA rows without padding, the first and
+    /// third channels swapped where the texture is BGRA.
+    pub fn rgba(&self, device: &wgpu::Device, bgra: bool) -> anyhow::Result<Vec<u8>> {
+        let data: Vec<u8> = read_mapped(device, &self.buffer)?;
+        let (w, row) = ((self.width * 4) as usize, self.row as usize);
+        let mut rgba = Vec::with_capacity(w * self.height as usize);
+        for y in 0..self.height as usize {
+            let line = &data[y * row..][..w];
+            if bgra {
+                rgba.extend(line.chunks_exact(4).flat_map(|p| [p[2], p[1], p[0], p[3]]));
+            } else {
+                rgba.extend_from_slice(line);
+            }
+        }
+        Ok(rgba)
+    }
+}

@@ -377,12 +377,7 @@ fn headless(cli: HeadlessArgs) -> anyhow::Result<()> {
     };
     let rt = tokio::runtime::Builder::new_current_thread().enable_all().build()?;
     let summary = rt.block_on(headless::run(opts))?;
-    if cli.json {
-        println!("{summary}");
-    } else {
-        println!("{}", serde_json::to_string_pretty(&summary)?);
-    }
-    Ok(())
+    print_summary(&summary, cli.json)
 }
 
 fn swarm(cli: SwarmArgs) -> anyhow::Result<()> {
@@ -398,10 +393,15 @@ fn swarm(cli: SwarmArgs) -> anyhow::Result<()> {
     opts.check()?;
     let rt = tokio::runtime::Builder::new_multi_thread().enable_all().build()?;
     let summary = rt.block_on(swarm::run(opts))?;
-    if cli.json {
+    print_summary(&summary, cli.json)
+}
+
+/// A run's summary: one JSON line with `--json`, else pretty-printed.
+fn print_summary(summary: &serde_json::Value, json: bool) -> anyhow::Result<()> {
+    if json {
         println!("{summary}");
     } else {
-        println!("{}", serde_json::to_string_pretty(&summary)?);
+        println!("{}", serde_json::to_string_pretty(summary)?);
     }
     Ok(())
 }

@@ -328,23 +328,10 @@ pub fn render_offscreen(
     });
     r.render(t, &texture.create_view(&Default::default()))?;
     let spray_particles = r.spray_alive()?;
-    let row = (w * 4).div_ceil(256) * 256;
-    let buffer = crate::bindings::readback_buffer(r.device(), "offscreen readback", u64::from(row * h));
     let mut encoder = r.device().create_command_encoder(&Default::default());
-    encoder.copy_texture_to_buffer(
-        texture.as_image_copy(),
-        wgpu::TexelCopyBufferInfo {
-            buffer: &buffer,
-            layout: wgpu::TexelCopyBufferLayout { offset: 0, bytes_per_row: Some(row), rows_per_image: Some(h) },
-        },
-        wgpu::Extent3d { width: w, height: h, depth_or_array_layers: 1 },
-    );
+    let readback = crate::gpu::TextureReadback::record(r.device(), &mut encoder, &texture, "offscreen readback");
     r.queue().submit([encoder.finish()]);
-    let data: Vec<u8> = crate::gpu::read_mapped(r.device(), &buffer)?;
-    let mut rgba = Vec::with_capacity((w * h * 4) as usize);
-    for y in 0..h as usize {
-        rgba.extend_from_slice(&data[y * row as usize..y * row as usize + (w * 4) as usize]);
-    }
+    let rgba = readback.rgba(r.device(), false)?;
     let (mut frame_ms, mut pass_ms) = (None, None);
     if bench_frames > 0 {
         let target = texture.create_view(&Default::default());

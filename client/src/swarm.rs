@@ -39,6 +39,7 @@ use std::time::Duration;
 
 use anyhow::Context;
 use serde_json::json;
+use swell_shared::hash::mix64;
 use swell_shared::net::codec;
 use swell_shared::net::protocol::{ServerMessage, Snapshot};
 
@@ -189,18 +190,10 @@ impl Stats {
     }
 }
 
-/// SplitMix64: the swarm's orders and schedule, hashed from the client's index (no global
-/// random state).
-fn mix(mut z: u64) -> u64 {
-    z = z.wrapping_add(0x9e37_79b9_7f4a_7c15);
-    z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
-    z ^ (z >> 31)
-}
-
-/// A number in [0, 1) from `(client, n, what)`.
+/// A number in [0, 1) from `(client, n, what)`: the swarm's orders and schedule, hashed
+/// from the client's index (no global random state).
 fn unit(client: usize, n: u64, what: u64) -> f64 {
-    (mix(mix(client as u64) ^ mix(n.wrapping_mul(4) + what)) >> 11) as f64 / (1u64 << 53) as f64
+    (mix64(mix64(client as u64) ^ mix64(n.wrapping_mul(4) + what)) >> 11) as f64 / (1u64 << 53) as f64
 }
 
 /// Client `i`'s `n`-th orders: helm in [-0.3, 0.3], sail in [0.3, 1], and the wait before

@@ -393,19 +393,16 @@ impl App {
         running.renderer.finish_frame(&mut encoder);
         // The last frame of `--frames`, copied out in the same submission, before present.
         let save = self.save_frame.as_ref().filter(|_| self.frames_limit == Some(self.frames + 1));
-        let readback = save.map(|path| (path, copy_out(&device, &mut encoder, &texture.texture)));
+        let readback = save.map(|path| {
+            (path, crate::gpu::TextureReadback::record(&device, &mut encoder, &texture.texture, "saved frame"))
+        });
         queue.submit([encoder.finish()]);
         running.renderer.after_submit();
         queue.present(texture);
-        if let Some((path, (buffer, row, (w, h)))) = readback {
-            let data: Vec<u8> = crate::gpu::read_mapped(&device, &buffer)?;
+        if let Some((path, readback)) = readback {
             let bgra = !surface_rgba(running.config.format).expect("checked at open");
-            let mut rgba = Vec::with_capacity((w * h * 4) as usize);
-            for y in 0..h as usize {
-                for p in data[y * row as usize..][..(w * 4) as usize].chunks_exact(4) {
-                    rgba.extend_from_slice(&if bgra { [p[2], p[1], p[0], p[3]] } else { [p[0], p[1], p[2], p[3]] });
-                }
-            }
+            let rgba = readback.rgba(&device, bgra)?;
+            let (w, h) = readback.size();
             crate::offscreen::write_png(path, &rgba, (w, h))
                 .with_context(|| format!("--save-frame: writing {}", path.display()))?;
             eprintln!("swell-client: frame {} ({w}x{h}) saved to {}", self.frames + 1, path.display());
@@ -440,27 +437,6 @@ fn surface_rgba(format: wgpu::TextureFormat) -> Option<bool> {
         F::Bgra8Unorm | F::Bgra8UnormSrgb => Some(false),
         _ => None,
     }
-}
-
-/// Records a copy of `texture` (4 bytes a pixel) into a readback buffer; returns the buffer,
-/// its bytes per row (padded to wgpu's copy alignment) and the texture's width and height.
-fn copy_out(
-    device: &wgpu::Device,
-    encoder: &mut wgpu::CommandEncoder,
-    texture: &wgpu::Texture,
-) -> (wgpu::Buffer, u32, (u32, u32)) {
-    let (w, h) = (texture.width(), texture.height());
-    let row = (w * 4).div_ceil(wgpu::COPY_BYTES_PER_ROW_ALIGNMENT) * wgpu::COPY_BYTES_PER_ROW_ALIGNMENT;
-    let buffer = crate::bindings::readback_buffer(device, "saved frame", u64::from(row * h));
-    encoder.copy_texture_to_buffer(
-        texture.as_image_copy(),
-        wgpu::TexelCopyBufferInfo {
-            buffer: &buffer,
-            layout: wgpu::TexelCopyBufferLayout { offset: 0, bytes_per_row: Some(row), rows_per_image: Some(h) },
-        },
-        texture.size(),
-    );
-    (buffer, row, (w, h))
 }
 
 /// The planner's client plan for a session's world seen from `view` in a window `height_px`

@@ -22,6 +22,7 @@ use std::time::{Duration, Instant};
 
 use anyhow::Context;
 use serde_json::{json, Value};
+use swell_shared::hash::mix64;
 
 use crate::server_proc::ServerProc;
 
@@ -80,15 +81,8 @@ pub struct FleetSceneArgs {
 /// Most ships a generated scene holds.
 pub const MAX_SHIPS: usize = 100_000;
 
-fn mix(mut z: u64) -> u64 {
-    z = z.wrapping_add(0x9e37_79b9_7f4a_7c15);
-    z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
-    z ^ (z >> 31)
-}
-
 fn unit(i: usize, what: u64) -> f64 {
-    (mix(mix(i as u64) ^ what) >> 11) as f64 / (1u64 << 53) as f64
+    (mix64(mix64(i as u64) ^ what) >> 11) as f64 / (1u64 << 53) as f64
 }
 
 /// The text of a scene: `base`'s text up to its first `[[ships]]`, then `ships` ships over
@@ -151,15 +145,12 @@ pub fn tick_figures(lines: &[Value], clients: Option<u64>, skip: usize) -> Value
         .collect();
     let f = |k: &str| sel.iter().filter_map(|l| l[k].as_f64()).collect::<Vec<_>>();
     let means = f("tick_mean_ms");
-    let mut maxes = f("tick_max_ms");
-    maxes.sort_by(f64::total_cmp);
-    let p99 =
-        (!maxes.is_empty()).then(|| maxes[((0.99 * maxes.len() as f64).ceil() as usize).clamp(1, maxes.len()) - 1]);
+    let maxes = f("tick_max_ms");
     json!({
         "seconds": sel.len(),
         "tick_mean_ms": (!means.is_empty()).then(|| means.iter().sum::<f64>() / means.len() as f64),
-        "tick_p99_ms_upper": p99,
-        "tick_max_ms": maxes.last(),
+        "tick_p99_ms_upper": crate::soak::percentile(maxes.clone(), 0.99),
+        "tick_max_ms": maxes.iter().copied().reduce(f64::max),
         "tick_late_max_ms": f("tick_late_ms").into_iter().fold(None, |m: Option<f64>, v| Some(m.map_or(v, |m| m.max(v)))),
         "ticks_skipped": f("ticks_skipped").iter().sum::<f64>(),
         "ships": sel.last().and_then(|l| l["ships"].as_array()).map(Vec::len),

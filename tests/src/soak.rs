@@ -152,7 +152,8 @@ async fn player(
     Ok(())
 }
 
-fn percentile(mut v: Vec<f64>, p: f64) -> Option<f64> {
+/// The `p`-quantile of `v` (the sample at the rounded rank `(n - 1) p`).
+pub(crate) fn percentile(mut v: Vec<f64>, p: f64) -> Option<f64> {
     if v.is_empty() {
         return None;
     }
