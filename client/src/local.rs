@@ -9,7 +9,7 @@ use anyhow::Context;
 use swell_shared::{scene, WorldTime};
 
 use crate::net::{self, LocalClock};
-use crate::session::{Config, Event, Session, Target};
+use crate::session::{Config, Event, Posing, Session, Target};
 use crate::window;
 
 /// The main job: an embedded server on the default scene, joined over QUIC like any other,
@@ -67,7 +67,8 @@ pub fn windowed(
     let clock = LocalClock::new(0);
     let link = net::Link::spawn_thread(clock)?;
     let target = Target { addr: connect.to_string(), cert_der, resume_token: None };
-    let config = Config { target, name: "window".into(), interp_delay_us: window::INTERP_DELAY_US };
+    let config =
+        Config { target, name: "window".into(), interp_delay_us: window::INTERP_DELAY_US, posing: Posing::Sea };
     let mut client = net::Client::new(Session::new(config, clock.now()), link, clock);
     // The session's handshake deadline bounds this wait.
     let world = loop {

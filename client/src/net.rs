@@ -404,6 +404,8 @@ mod tests {
             server_time_us: 0,
             sea_bands: Vec::new(),
             ship_classes: Vec::new(),
+            sailing: swell_shared::buoyancy::SailParams::default(),
+            spring: swell_shared::buoyancy::SpringParams::default(),
             ships: Vec::new(),
             world_edits: false,
         }
@@ -459,7 +461,7 @@ mod tests {
         let endpoint = client_endpoint().unwrap();
         let mut link = Link::spawn(endpoint.clone(), clock);
         let target = Target { addr: addr.to_string(), cert_der: cert.to_vec(), resume_token: None };
-        let config = Config { target, name: "test".into(), interp_delay_us: 0 };
+        let config = Config { target, name: "test".into(), interp_delay_us: 0, posing: crate::session::Posing::Flat };
         let mut session = Session::new(config, clock.now());
         let mut events = Vec::new();
         let run = async {

@@ -40,11 +40,10 @@ use std::time::Duration;
 use anyhow::Context;
 use serde_json::json;
 use swell_shared::hash::mix64;
-use swell_shared::net::codec;
-use swell_shared::net::protocol::{ServerMessage, Snapshot};
+use swell_shared::net::protocol::Snapshot;
 
 use crate::net::{self, LocalClock, Transmit};
-use crate::session::{Command, Config, End, Event, Input, LocalTime, Session, Target};
+use crate::session::{Command, Config, End, Event, Input, LocalTime, Posing, Session, Target};
 
 /// Most clients one swarm runs (each holds a session, a driver and a QUIC connection).
 pub const MAX_CLIENTS: usize = 2_000;
@@ -137,7 +136,16 @@ impl Stats {
         ends.iter().all(|(p, own)| (p[0] - own[0]).hypot(p[1] - own[1]) <= r)
     }
 
-    fn on_snapshot(&mut self, s: Snapshot, newest: bool, own: Option<u32>, since_start_ms: f64, radius_m: f64) {
+    #[allow(clippy::too_many_arguments)]
+    fn on_snapshot(
+        &mut self,
+        s: Snapshot,
+        wire_bytes: usize,
+        newest: bool,
+        own: Option<u32>,
+        since_start_ms: f64,
+        radius_m: f64,
+    ) {
         self.snapshots += 1;
         self.first_snapshot_ms.get_or_insert(since_start_ms);
         self.ship_states += s.ships.len() as u64;
@@ -168,7 +176,7 @@ impl Stats {
                 self.last.insert(ship.id, (t, p));
             }
         }
-        self.bytes += codec::encode(&ServerMessage::Snapshot(s)).map_or(0, |b| b.len() as u64);
+        self.bytes += wire_bytes as u64;
     }
 
     /// Counts each ship's open gap at the end.
@@ -260,7 +268,8 @@ async fn client(
     let start = clock.now();
     let ms_since_start = |t: LocalTime| (t.as_micros() - start.as_micros()) as f64 * 1e-3;
     let mut link = net::Link::spawn(endpoint, clock);
-    let config = Config { target, name: format!("swarm-{i}"), interp_delay_us: INTERP_DELAY_US };
+    // Hundreds of sessions in one process: the ships as decoded, unposed (no sea).
+    let config = Config { target, name: format!("swarm-{i}"), interp_delay_us: INTERP_DELAY_US, posing: Posing::Flat };
     let mut session = Session::new(config, start);
     let mut next_orders: Option<LocalTime> = None;
     let duration_us = (opts.duration * 1e6).round() as i64;
@@ -279,9 +288,10 @@ async fn client(
                     progress.joined.fetch_add(1, Ordering::Relaxed);
                     next_orders = Some(now);
                 }
-                Event::Snapshot { snapshot, newest, .. } => {
+                Event::Snapshot { snapshot, wire_bytes, newest, .. } => {
                     progress.snapshots.fetch_add(1, Ordering::Relaxed);
-                    st.on_snapshot(snapshot, newest, session.own_ship(), ms_since_start(now), opts.view_radius_m);
+                    let (own, since) = (session.own_ship(), ms_since_start(now));
+                    st.on_snapshot(snapshot, wire_bytes, newest, own, since, opts.view_radius_m);
                 }
                 Event::Ended(end) => {
                     break 'run match end {
@@ -470,14 +480,14 @@ mod tests {
     fn staleness_counts_gaps_in_view_only() {
         let mut st = Stats::default();
         let r = 2_000.0;
-        st.on_snapshot(snap(0, &[(1, 0.0), (2, 100.0), (3, 1_990.0), (4, 50.0)]), true, Some(1), 0.0, r);
-        st.on_snapshot(snap(100_000, &[(1, 0.0)]), true, Some(1), 0.0, r);
-        st.on_snapshot(snap(200_000, &[(1, 0.0), (2, 100.0), (4, 50.0)]), true, Some(1), 0.0, r);
+        st.on_snapshot(snap(0, &[(1, 0.0), (2, 100.0), (3, 1_990.0), (4, 50.0)]), 100, true, Some(1), 0.0, r);
+        st.on_snapshot(snap(100_000, &[(1, 0.0)]), 100, true, Some(1), 0.0, r);
+        st.on_snapshot(snap(200_000, &[(1, 0.0), (2, 100.0), (4, 50.0)]), 100, true, Some(1), 0.0, r);
         assert_eq!(st.staleness_max_us, 200_000);
-        st.on_snapshot(snap(5_000_000, &[(1, 0.0), (2, 100.0), (3, 1_990.0)]), true, Some(1), 0.0, r);
+        st.on_snapshot(snap(5_000_000, &[(1, 0.0), (2, 100.0), (3, 1_990.0)]), 100, true, Some(1), 0.0, r);
         // Ship 2: 4.8 s between updates near the middle; ship 3 at the edge does not count.
         assert_eq!(st.staleness_max_us, 4_800_000);
-        st.on_snapshot(snap(10_000_000, &[(1, 0.0), (2, 100.0)]), true, Some(1), 0.0, r);
+        st.on_snapshot(snap(10_000_000, &[(1, 0.0), (2, 100.0)]), 100, true, Some(1), 0.0, r);
         st.close(r);
         // Ship 4 was last updated at 0.2 s, 50 m away: open for 9.8 s.
         assert_eq!(st.staleness_max_us, 9_800_000);

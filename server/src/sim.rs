@@ -143,8 +143,7 @@ impl Simulation {
         };
         let sea = plan.sea(scene.world.clone())?;
         check_heights(&sea)?;
-        let w = &scene.world.spectra[0];
-        self.wind = Wind { speed: w.wind_speed_mps, dir: w.wind_dir_rad };
+        self.wind = Wind::of_world(&scene.world);
         (self.sea, self.plan, self.scene) = (sea, plan, scene);
         Ok(())
     }
@@ -154,9 +153,31 @@ impl Simulation {
         self.sea.world()
     }
 
+    /// The wind ships sail in.
+    pub fn wind(&self) -> Wind {
+        self.wind
+    }
+
     /// The ship classes this world spawns from.
     pub fn classes(&self) -> &[ShipClass] {
         &self.classes
+    }
+
+    /// Every class a ship of this world can be: the scene's, the players' default when the
+    /// scene has none, and any other class of a ship now in the world (one handed over by
+    /// a neighbour), each once, by name. What a Welcome tells a client, so it can pose
+    /// every ship it will see.
+    pub fn all_classes(&self) -> Vec<ShipClass> {
+        let mut out = self.classes.clone();
+        if out.is_empty() {
+            out.push(default_class());
+        }
+        for e in &self.ships {
+            if !out.iter().any(|c| c.name == e.ship.class.name) {
+                out.push(e.ship.class.clone());
+            }
+        }
+        out
     }
 
     /// The world of a validated scene at world time `start`, on the planner's bands, without
@@ -177,8 +198,7 @@ impl Simulation {
         let sea = plan.sea(scene.world.clone())?;
         check_heights(&sea)?;
         // Ships sail in the local wind: the first spectrum's (the wind sea).
-        let w = &scene.world.spectra[0];
-        let wind = Wind { speed: w.wind_speed_mps, dir: w.wind_dir_rad };
+        let wind = Wind::of_world(&scene.world);
         Ok(Simulation {
             sea,
             plan,

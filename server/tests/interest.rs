@@ -6,17 +6,20 @@
 use std::collections::{BTreeMap, BTreeSet};
 use std::net::{IpAddr, Ipv4Addr, SocketAddr};
 
-use swell_server::core::interest::{staleness_bound_ticks, Replication};
+use swell_server::core::interest::{ship_bits_budget, staleness_bound_ticks, Replication};
 use swell_server::core::{Admission, Config, Input, Limits, Output, Server};
 use swell_server::sim::Simulation;
+use swell_shared::buoyancy::SailParams;
 use swell_shared::net::codec;
-use swell_shared::net::protocol::{ClientHello, ClientMessage, ServerMessage, Snapshot, PROTOCOL_VERSION};
+use swell_shared::net::packed::{Receiver, SailCode};
+use swell_shared::net::protocol::{ClientHello, ClientMessage, Input as Wire, ServerMessage, PROTOCOL_VERSION};
 use swell_shared::scene::{self, OnDisconnect, Scene};
 use swell_shared::WorldTime;
 
 const TICK_US: i64 = 100_000;
 const RADIUS_M: f64 = 600.0;
-/// 600 bytes a tick at 10 Hz: about ten of today's 57-byte ships, so the budget binds.
+/// 600 bytes a tick at 10 Hz: about 40 whole packed ships (a client that acks nothing
+/// gets nothing else), so the budget binds.
 const BUDGET: u32 = 6_000;
 
 /// A 21 x 21 lattice of sloops 100 m apart around the origin, half of them under sail, on a
@@ -76,8 +79,9 @@ impl Rig {
     }
 }
 
-/// The snapshot in a tick's outputs (exactly one datagram for the one client).
-fn snapshot_of(out: &[Output]) -> (Snapshot, usize) {
+/// The snapshot in a tick's outputs (exactly one datagram for the one client), decoded by
+/// `rx`: its ships and the datagram's length.
+fn snapshot_of(out: &[Output], rx: &mut Receiver) -> (Vec<(u32, SailCode)>, usize) {
     let mut datagrams = out.iter().filter_map(|o| match o {
         Output::Datagram { bytes, .. } => Some(bytes),
         _ => None,
@@ -85,15 +89,17 @@ fn snapshot_of(out: &[Output]) -> (Snapshot, usize) {
     let bytes = datagrams.next().expect("a snapshot this tick");
     assert!(datagrams.next().is_none(), "one datagram a tick");
     match codec::decode::<ServerMessage>(bytes).unwrap() {
-        ServerMessage::Snapshot(s) => (s, bytes.len()),
+        ServerMessage::Snapshot(s) => {
+            let ships =
+                rx.decode(s.tick, s.server_time_us, &s.ships, &s.model(SailParams::default())).expect("decodes");
+            (ships, bytes.len())
+        }
         other => panic!("not a snapshot: {other:?}"),
     }
 }
 
-#[test]
-fn every_ship_in_view_comes_within_the_bound_near_ones_more_often_and_none_beyond() {
-    let scene = scene();
-    let mut rig = Rig::new(&scene);
+/// A client of `rig` welcomed: its id and ship.
+fn join(rig: &mut Rig) -> (swell_server::core::ClientId, u32) {
     let remote = SocketAddr::new(IpAddr::V4(Ipv4Addr::new(10, 0, 0, 1)), 40_000);
     let Admission::Accept(client) = rig.core.admit(rig.now, remote, true) else { panic!("refused") };
     rig.core.handle(rig.now, Input::Connected { client, remote, max_datagram: 1_200 });
@@ -107,6 +113,40 @@ fn every_ship_in_view_comes_within_the_bound_near_ones_more_often_and_none_beyon
             _ => None,
         })
         .expect("welcomed");
+    (client, own)
+}
+
+/// With acks, a ship that holds its orders costs a byte or two: at most 4 bytes a ship
+/// update on average (the target), every ship in view in nearly every snapshot.
+#[test]
+fn acked_ships_cost_a_few_bytes_each() {
+    let scene = scene();
+    let mut rig = Rig::new(&scene);
+    let (client, _) = join(&mut rig);
+    let mut rx = Receiver::new();
+    let (mut bytes, mut states) = (0usize, 0usize);
+    for k in 0..60u32 {
+        let (ships, len) = snapshot_of(&rig.tick(), &mut rx);
+        if k >= 20 {
+            (bytes, states) = (bytes + len, states + ships.len());
+        }
+        let ack = rx.ack();
+        let message = ClientMessage::Input(Wire { seq: k + 1, helm: 0.0, sail: 1.0, ack });
+        rig.core.handle(rig.now, Input::Datagram { client, message, received: rig.now });
+    }
+    let per_ship = bytes as f64 / states as f64;
+    eprintln!("{states} ship states in 40 snapshots, {per_ship:.2} B each (datagram bytes / states)");
+    assert!(per_ship <= 4.0, "{per_ship:.2} bytes a ship update");
+    assert!(states >= 40 * 80, "only {states} ship states in 40 snapshots: the deltas do not fit the budget");
+}
+
+#[test]
+fn every_ship_in_view_comes_within_the_bound_near_ones_more_often_and_none_beyond() {
+    let scene = scene();
+    let mut rig = Rig::new(&scene);
+    let (_, own) = join(&mut rig);
+    // A client that acknowledges nothing: every ship goes whole, so the budget binds.
+    let mut rx = Receiver::new();
 
     let budget = Replication::of(&scene.server).tick_budget(TICK_US, 1_200);
     assert_eq!(budget, 600);
@@ -117,11 +157,11 @@ fn every_ship_in_view_comes_within_the_bound_near_ones_more_often_and_none_beyon
     let (mut near, mut far) = ((0u64, 0u64), (0u64, 0u64)); // (updates, ship-ticks in view)
     const TICKS: i64 = 80;
     for k in 0..TICKS {
-        let (snap, len) = snapshot_of(&rig.tick());
+        let (ships, len) = snapshot_of(&rig.tick(), &mut rx);
         assert!(len <= budget, "tick {k}: a datagram of {len} bytes over the budget of {budget}");
         bytes_sum += len;
-        let me = snap.ships.iter().find(|s| s.id == own).expect("the client's own ship in every snapshot");
-        let centre = [me.position[0], me.position[1]];
+        let me = ships.iter().find(|s| s.0 == own).expect("the client's own ship in every snapshot").1.state();
+        let centre = [me.x, me.y];
         let dist = |p: [f64; 3]| (p[0] - centre[0]).hypot(p[1] - centre[1]);
         // The truth: the core's ships after the tick are the snapshot's states.
         let in_view: BTreeMap<u32, f64> = rig
@@ -134,7 +174,7 @@ fn every_ship_in_view_comes_within_the_bound_near_ones_more_often_and_none_beyon
             .filter(|&(_, d)| d <= RADIUS_M)
             .collect();
         n_max = n_max.max(in_view.len());
-        let sent: BTreeSet<u32> = snap.ships.iter().map(|s| s.id).filter(|&id| id != own).collect();
+        let sent: BTreeSet<u32> = ships.iter().map(|s| s.0).filter(|&id| id != own).collect();
         for id in &sent {
             assert!(in_view.contains_key(id), "tick {k}: ship {id} sent from beyond the view radius");
         }
@@ -161,7 +201,13 @@ fn every_ship_in_view_comes_within_the_bound_near_ones_more_often_and_none_beyon
         }
         in_view_before = in_view.keys().copied().collect();
     }
-    let bound = staleness_bound_ticks(n_max, budget).expect("a budget that sends ships by age") as i64;
+    // As the core bounds a whole ship: from the world's largest id and coordinate.
+    let ships = rig.core.sim().ships();
+    let max_id = ships.iter().map(|e| e.id).max().unwrap_or(0);
+    let max_abs = ships.iter().map(|e| e.ship.sail.x.abs().max(e.ship.sail.y.abs())).fold(0.0, f64::max);
+    let full = swell_shared::net::packed::full_bits_max(max_id, max_abs);
+    let bits = ship_bits_budget(budget);
+    let bound = staleness_bound_ticks(n_max, bits, full).expect("a budget that sends ships by age") as i64;
     // Counted from the tick before it came into view, so a bound of b ticks shows as b + 1.
     assert!(worst <= bound + 1, "a ship in view went {worst} ticks without an update; the bound is {bound}");
     assert!(n_max > 80, "only {n_max} ships in view: the budget does not bind");

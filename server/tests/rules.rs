@@ -299,7 +299,7 @@ fn over_the_rate_is_dropped_and_abuse_ends_the_connection() {
     // 100,000 inputs in one second: a few hundred taken, the rest dropped; abuse ends it.
     let mut sent = 0;
     while !rig.closed(c) && sent < 100_000 {
-        let i = InputMsg { seq: sent as u32 + 1, helm: 0.1, sail: 1.0 };
+        let i = InputMsg { seq: sent as u32 + 1, helm: 0.1, sail: 1.0, ack: None };
         rig.now = WorldTime::from_micros(rig.now.as_micros() + 10);
         rig.handle(Input::Datagram { client: c, message: ClientMessage::Input(i), received: rig.now });
         sent += 1;
@@ -317,7 +317,7 @@ fn over_the_rate_is_dropped_and_abuse_ends_the_connection() {
     // Ten a second of each kind never offends.
     for k in 0..600 {
         rig.advance(100_000);
-        let i = InputMsg { seq: k + 1, helm: 0.0, sail: 0.5 };
+        let i = InputMsg { seq: k + 1, helm: 0.0, sail: 0.5, ack: None };
         rig.handle(Input::Datagram { client: honest, message: ClientMessage::Input(i), received: rig.now });
         let p = ClockPing { seq: k + 2, client_send_us: 5 };
         rig.handle(Input::Datagram { client: honest, message: ClientMessage::Ping(p), received: rig.now });
@@ -425,6 +425,7 @@ fn the_welcome_stays_small_in_a_world_of_five_thousand_ships() {
     // 40 m apart: thousands in a 2 km view, and the budget brings new ones every tick).
     let mut told = std::collections::HashSet::new();
     let (mut seen, mut snapshots, mut late) = (std::collections::HashSet::new(), 0, Vec::new());
+    let mut rx = swell_shared::net::packed::Receiver::new();
     for _ in 0..30 {
         rig.tick();
         for o in std::mem::take(&mut rig.out) {
@@ -440,8 +441,10 @@ fn the_welcome_stays_small_in_a_world_of_five_thousand_ships() {
                 Output::Datagram { client, bytes } if client == c => {
                     let Ok(ServerMessage::Snapshot(snap)) = codec::decode::<ServerMessage>(&bytes) else { continue };
                     snapshots += 1;
-                    late.extend(snap.ships.iter().map(|s| s.id).filter(|id| !told.contains(id)));
-                    seen.extend(snap.ships.iter().map(|s| s.id));
+                    let model = snap.model(swell_shared::buoyancy::SailParams::default());
+                    let ships = rx.decode(snap.tick, snap.server_time_us, &snap.ships, &model).expect("decodes");
+                    late.extend(ships.iter().map(|s| s.0).filter(|id| !told.contains(id)));
+                    seen.extend(ships.iter().map(|s| s.0));
                 }
                 _ => {}
             }

@@ -220,8 +220,8 @@ async fn attack(args: AttackArgs) -> anyhow::Result<Value> {
                 let mut seq = 0u32;
                 loop {
                     seq += 1;
-                    let bytes =
-                        codec::encode(&ClientMessage::Input(Input { seq, helm: 0.2, sail: 1.0 })).expect("encode");
+                    let bytes = codec::encode(&ClientMessage::Input(Input { seq, helm: 0.2, sail: 1.0, ack: None }))
+                        .expect("encode");
                     if conn.send_datagram(bytes.into()).is_err() {
                         break;
                     }
@@ -286,7 +286,8 @@ async fn attack(args: AttackArgs) -> anyhow::Result<Value> {
                     // 1,000 inputs and 100 shots per 10 ms.
                     for _ in 0..1000 {
                         seq = seq.wrapping_add(1);
-                        let bytes = codec::encode(&ClientMessage::Input(Input { seq, helm: 1.0, sail: 1.0 }))?;
+                        let bytes =
+                            codec::encode(&ClientMessage::Input(Input { seq, helm: 1.0, sail: 1.0, ack: None }))?;
                         if conn.send_datagram(bytes.into()).is_err() {
                             closed += 1;
                             break 'conn;

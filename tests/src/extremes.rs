@@ -16,7 +16,7 @@ use swell_server::sim::Simulation;
 use swell_shared::buoyancy::target_pose;
 use swell_shared::ewave::{DampingConfig, EwaveConfig, EwaveSolver, Explosion};
 use swell_shared::net::codec::encode;
-use swell_shared::net::protocol::{ClientMessage, Input, ServerMessage, ShipState, Snapshot};
+use swell_shared::net::protocol::{ClientMessage, Input, PackedSnapshot, SeaProbe, ServerMessage};
 use swell_shared::net::validate::decode_checked;
 use swell_shared::sea::bands::{BandConfig, BandSizes};
 use swell_shared::sea::height::DisplacedSurface;
@@ -158,18 +158,6 @@ fn network_error<T: serde::Serialize>(msg: &T, decode: impl Fn(&[u8]) -> Result<
     match decode(&bytes) {
         Ok(()) => Outcome::Failed("the message was accepted".into()),
         Err(e) => named_error(e, field, None),
-    }
-}
-
-fn ship_state(x: f64, vz: f32) -> ShipState {
-    ShipState {
-        id: 7,
-        position: [x, 2.0, -1.0],
-        velocity: [1.0, 0.0, vz],
-        heading: 0.5,
-        pitch: 0.01,
-        roll: -0.02,
-        sea_height_m: 0.3,
     }
 }
 
@@ -411,26 +399,33 @@ pub fn cases(scenes: &Path) -> Vec<(&'static str, Expect, CaseFn<'_>)> {
             }),
         ),
         (
-            "NaN in a network message (snapshot position)",
+            "NaN in a network message (snapshot sea probe)",
             Expect::Error,
             Box::new(|| {
-                let snap = Snapshot { tick: 1, server_time_us: 0, ships: vec![ship_state(f64::NAN, 0.0)] };
+                let probe = Some(SeaProbe { at: [0.0, 0.0], height_m: f64::NAN });
+                let snap = PackedSnapshot { tick: 1, server_time_us: 0, wind: [9.0, 0.5], probe, ships: vec![0] };
                 network_error(
                     &ServerMessage::Snapshot(snap),
                     |b| decode_checked::<ServerMessage>(b).map(drop).map_err(|e| e.to_string()),
-                    "ships[0].position[0]",
+                    "probe.height_m",
                 )
             }),
         ),
         (
-            "infinity in a network message (snapshot velocity)",
+            "infinity in a network message (snapshot wind)",
             Expect::Error,
             Box::new(|| {
-                let snap = Snapshot { tick: 1, server_time_us: 0, ships: vec![ship_state(1.0, f32::INFINITY)] };
+                let snap = PackedSnapshot {
+                    tick: 1,
+                    server_time_us: 0,
+                    wind: [f32::INFINITY, 0.5],
+                    probe: None,
+                    ships: vec![0],
+                };
                 network_error(
                     &ServerMessage::Snapshot(snap),
                     |b| decode_checked::<ServerMessage>(b).map(drop).map_err(|e| e.to_string()),
-                    "ships[0].velocity[2]",
+                    "wind[0]",
                 )
             }),
         ),
@@ -438,7 +433,7 @@ pub fn cases(scenes: &Path) -> Vec<(&'static str, Expect, CaseFn<'_>)> {
             "NaN in a network message (input helm)",
             Expect::Error,
             Box::new(|| {
-                let msg = ClientMessage::Input(Input { seq: 3, helm: f32::NAN, sail: 0.5 });
+                let msg = ClientMessage::Input(Input { seq: 3, helm: f32::NAN, sail: 0.5, ack: None });
                 network_error(&msg, |b| decode_checked::<ClientMessage>(b).map(drop).map_err(|e| e.to_string()), "helm")
             }),
         ),

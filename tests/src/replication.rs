@@ -102,6 +102,8 @@ pub fn run(a: &ReplicationArgs) -> anyhow::Result<serde_json::Value> {
         wind: Wind { speed: w.wind_speed_mps, dir: w.wind_dir_rad },
     };
     let budget = rules.tick_budget(tick_us, a.max_datagram);
+    let bits = interest::ship_bits_budget(budget);
+    let full_bits = swell_shared::net::packed::full_bits_max(a.ships as u32, 1e5);
     let ticks = (a.seconds * a.tick_hz).round() as i64;
     let warmup = ticks / 5;
 
@@ -202,7 +204,8 @@ pub fn run(a: &ReplicationArgs) -> anyhow::Result<serde_json::Value> {
         let start = Instant::now();
         for (c, interest) in interests.iter_mut().enumerate() {
             let own = &snapshot.ships[(c * snapshot.ships.len()) / a.clients.max(1)];
-            let chosen = interest.choose(&frame, Some(own.id), [0.0; 2], r, budget);
+            // Every ship at the whole state's bound: the choice's cost with no client's acks.
+            let chosen = interest.choose(&frame, Some(own.id), [0.0; 2], r, bits, full_bits, |_| full_bits);
             std::hint::black_box(chosen);
             if k > warmup {
                 in_view_sum += interest.in_view;
@@ -248,7 +251,8 @@ pub fn run(a: &ReplicationArgs) -> anyhow::Result<serde_json::Value> {
             "index_build_us_per_tick": index_s / ticks as f64 * 1e6,
             "choose_us_per_client_per_tick": choose_s / (counted * a.clients.max(1) as f64) * 1e6,
             "staleness_max_ticks": staleness_max,
-            "staleness_bound_ticks": interest::staleness_bound_ticks(in_view_max, budget),
+            "staleness_bound_ticks": interest::staleness_bound_ticks(in_view_max, bits, full_bits),
+            "full_state_bits_max": full_bits,
         },
         "pose": {
             "converged_s": a.converged_s,

@@ -123,7 +123,7 @@ async fn player(
         while Instant::now() < left.min(end) {
             tick.tick().await;
             seq += 1;
-            let input = ClientMessage::Input(Input { seq, helm: helm as f32, sail: sail as f32 });
+            let input = ClientMessage::Input(Input { seq, helm: helm as f32, sail: sail as f32, ack: None });
             let _ = conn.send_datagram(codec::encode(&input)?.into());
             if rng.uniform() < 0.1 {
                 // A shot somewhere around: in range or not, the server judges.

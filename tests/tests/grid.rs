@@ -330,7 +330,7 @@ fn smoke_ships_cross_and_back_health_secret_and_drain() {
     let summaries: Vec<Value> = clients.into_iter().map(summary).collect();
     let mut handoffs = 0;
     for s in &summaries {
-        eprintln!("client: migrations {} handoffs {}", s["migrations"], s["handoffs"]);
+        eprintln!("client: migrations {} handoffs {} summary {s}", s["migrations"], s["handoffs"]);
         assert_eq!(s["sea_height_disagreement_m"].as_f64().unwrap(), 0.0, "{s}");
         for h in s["handoffs"].as_array().unwrap() {
             let jump = h["jump_m"].as_f64().unwrap();

@@ -97,10 +97,10 @@ fn f(v: &Value, k: &str) -> f64 {
     v[k].as_f64().unwrap_or_else(|| panic!("{k} missing in {v}"))
 }
 
-/// The server's sea heights under the ships against the client's own sea: README
-/// "Networking" says identical (0.0 m on one machine). Both processes run the same `shared`
-/// code on the same bands at the same integer world time, and the heights travel as f64,
-/// so nothing can differ: the test asks for bitwise equality. (Across machines a
+/// The server's sea height under the client's own ship (each snapshot's probe) against the
+/// client's own sea: README "Networking" says identical (0.0 m on one machine). Both
+/// processes run the same `shared` code on the same bands at the same integer world time,
+/// and the height travels as f64, so nothing can differ: the test asks for bitwise equality. (Across machines a
 /// different FFT code path or libm could differ in the last bits; this test runs on one.)
 fn assert_sea_identical(s: &Value) {
     let d = f(s, "sea_height_disagreement_m");
@@ -145,9 +145,10 @@ fn two_clients_agree_with_the_server_and_each_other() {
     let (s1, s2) = (summary(c1), summary(c2));
     for s in [&s1, &s2] {
         eprintln!("loopback summary: {s}");
-        // Two ships of the scene and the two clients' own, in every snapshot: the height under
-        // each one is checked.
-        assert!(f(s, "sea_height_checks") >= 4.0 * f(s, "snapshots_received") - 8.0, "{s}");
+        // Two ships of the scene and the two clients' own, in every snapshot; the server's sea
+        // height under the client's own ship (the snapshot's probe) checked in each.
+        assert!(f(s, "ship_states_decoded") >= 4.0 * f(s, "snapshots_received") - 8.0, "{s}");
+        assert!(f(s, "sea_height_checks") >= f(s, "snapshots_received") - 2.0, "{s}");
         assert_sea_identical(s);
         let err = (f(s, "clock_offset_est_ms") - f(s, "clock_offset_true_ms")).abs();
         assert!(err < LOOPBACK_CLOCK_ERROR_MS, "clock offset error {err} ms (allowed {LOOPBACK_CLOCK_ERROR_MS}): {s}");
@@ -290,10 +291,10 @@ fn hostile_datagrams_and_sigterm() {
     }
     assert!(!has(lines.last().unwrap()), "the hostile client's ship outlived a 4 s session: {:?}", lines.last());
     // And the honest client, connected throughout, received every ship in its snapshots: at
-    // least the five that stay checked a snapshot, each identical to its own sea.
-    let (checks, snaps) = (f(&s, "sea_height_checks"), f(&s, "snapshots_received"));
+    // least the five that stay, decoded in every snapshot.
+    let (states, snaps) = (f(&s, "ship_states_decoded"), f(&s, "snapshots_received"));
     assert!(snaps >= 40.0, "{s}");
-    assert!(checks >= 5.0 * snaps - 12.0, "{checks} heights checked in {snaps} snapshots: a ship is missing: {s}");
+    assert!(states >= 5.0 * snaps - 12.0, "{states} ship states decoded in {snaps} snapshots: a ship is missing: {s}");
 }
 
 /// The open ocean with another wind sea (same seed): a world edit the server can take.

@@ -1,8 +1,10 @@
 //! `--pose-log`: a real server and a real headless client each write their poses of the
 //! harbour's ships; the files parse, their ticks and ships overlap, and where both have a
-//! ship at a tick the client's pose agrees with the server's within the agreement the
-//! replication documents (5 cm horizontally, 1 cm of heave, 0.002 rad of heading, pitch
-//! and roll). About 6 s of wall time.
+//! ship at a tick the client's pose, which it computed itself on its own sea from the
+//! packed sailing states (protocol 4: nothing vertical is sent), agrees with the server's
+//! within the agreement the replication documents (5 cm horizontally, 1 cm of heave,
+//! 0.002 rad of heading, pitch and roll) once the ship's spring has had
+//! [`CONVERGED_S`] to forget its start at rest. About 7 s of wall time.
 
 mod util;
 
@@ -29,6 +31,11 @@ fn parse(path: &Path) -> HashMap<(i64, u32), [f64; 6]> {
     out
 }
 
+/// From this long after a ship first appears in the client's log on, its pose must agree:
+/// the replica's spring starts at rest on its target, the server's carries its history
+/// (half-life 0.25 s; `buoyancy::replica`'s test measures agreement from 0.9 s).
+const CONVERGED_S: f64 = 1.5;
+
 fn wrap(a: f64) -> f64 {
     (a + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI
 }
@@ -38,11 +45,11 @@ fn server_and_client_pose_logs_parse_overlap_and_agree() {
     let dir = util::temp_dir("pose-log");
     let (server_log, client_log) = (dir.join("server.poses"), dir.join("client.poses"));
     let server_log_arg = server_log.to_str().unwrap().to_string();
-    let server = util::server::start(&dir, "harbor_battle", &["--pose-log", &server_log_arg, "--duration", "8"]);
+    let server = util::server::start(&dir, "harbor_battle", &["--pose-log", &server_log_arg, "--duration", "9"]);
     let out = Command::new(util::bin("swell-client"))
         .args(["headless", "--connect", &server.addr.to_string(), "--cert"])
         .arg(&server.cert)
-        .args(["--duration", "3", "--json", "--pose-log"])
+        .args(["--duration", "4", "--json", "--pose-log"])
         .arg(&client_log)
         .output()
         .unwrap();
@@ -55,17 +62,33 @@ fn server_and_client_pose_logs_parse_overlap_and_agree() {
     assert!(ids(&c).is_subset(&ids(&s)), "client {:?} server {:?}", ids(&c), ids(&s));
     assert!(ids(&c).len() >= 5, "{:?}", ids(&c));
     let common = times(&c).intersection(&times(&s)).count();
-    assert!(common >= 20, "{common} ticks in both logs (3 s at 10 Hz)");
-    let mut matched = 0;
+    assert!(common >= 30, "{common} ticks in both logs (4 s at 10 Hz)");
+    let mut first: HashMap<u32, i64> = HashMap::new();
+    for &(t, id) in c.keys() {
+        let e = first.entry(id).or_insert(t);
+        *e = (*e).min(t);
+    }
+    let (mut matched, mut checked, mut worst) = (0, 0, [0.0f64; 3]);
     for (k, cv) in &c {
         let Some(sv) = s.get(k) else { continue };
         matched += 1;
-        let horiz = (cv[0] - sv[0]).hypot(cv[1] - sv[1]);
-        assert!(horiz <= 0.05, "{k:?}: {horiz} m horizontally");
-        assert!((cv[2] - sv[2]).abs() <= 0.01, "{k:?}: heave {} against {}", cv[2], sv[2]);
-        for a in 3..6 {
-            assert!(wrap(cv[a] - sv[a]).abs() <= 0.002, "{k:?}: angle {a}: {} against {}", cv[a], sv[a]);
+        if ((k.0 - first[&k.1]) as f64) < CONVERGED_S * 1e6 {
+            continue;
         }
+        checked += 1;
+        let horiz = (cv[0] - sv[0]).hypot(cv[1] - sv[1]);
+        let heave = (cv[2] - sv[2]).abs();
+        let angle = (3..6).map(|a| wrap(cv[a] - sv[a]).abs()).fold(0.0, f64::max);
+        worst = [worst[0].max(horiz), worst[1].max(heave), worst[2].max(angle)];
+        assert!(horiz <= 0.05, "{k:?}: {horiz} m horizontally");
+        assert!(heave <= 0.01, "{k:?}: heave {} against {}", cv[2], sv[2]);
+        assert!(angle <= 0.002, "{k:?}: angles {:?} against {:?}", &cv[3..], &sv[3..]);
     }
+    eprintln!(
+        "{checked} poses compared from {CONVERGED_S} s after each ship's first: horizontal {:.4} m, heave {:.5} m, \
+         heading/pitch/roll {:.5} rad at most",
+        worst[0], worst[1], worst[2]
+    );
     assert!(matched * 10 >= c.len() * 9, "{matched} of {} client poses have a server pose at their tick", c.len());
+    assert!(checked >= 5 * 15, "only {checked} converged poses compared");
 }

@@ -7,9 +7,9 @@ use std::collections::{BTreeMap, VecDeque};
 use serde_json::json;
 use swell_server::tls;
 use swell_shared::net::clock::ClockSample;
-use swell_shared::net::codec;
 use swell_shared::net::interp::lerp;
-use swell_shared::net::protocol::Snapshot;
+use swell_shared::net::packed::SailCode;
+use swell_shared::net::protocol::{SeaProbe, Snapshot};
 use swell_shared::sea::{BandChoice, SeaCounters};
 use swell_shared::surface::WaterSurface;
 use swell_shared::{SeaState, WorldParams, WorldTime};
@@ -102,6 +102,9 @@ pub struct Measure {
     explosions: u64,
     world_changes: u64,
     log: Option<std::fs::File>,
+    /// Ship states decoded from newest snapshots, and the fewest in one.
+    decoded: u64,
+    decoded_min: Option<usize>,
 }
 
 impl Measure {
@@ -125,6 +128,8 @@ impl Measure {
             explosions: 0,
             world_changes: 0,
             log,
+            decoded: 0,
+            decoded_min: None,
         })
     }
 
@@ -155,7 +160,15 @@ impl Measure {
     /// A snapshot the session buffered. Every one counts for the lost-snapshot measure of
     /// its connection; the newest ones are checked against the client's own sea, logged,
     /// and measure what interpolation would have shown had the previous one been lost.
-    pub fn on_snapshot(&mut self, conn: ConnId, s: &Snapshot, newest: bool, ship: u32) -> anyhow::Result<()> {
+    pub fn on_snapshot(
+        &mut self,
+        conn: ConnId,
+        s: &Snapshot,
+        decoded: &[(u32, SailCode)],
+        probe: Option<SeaProbe>,
+        newest: bool,
+        ship: u32,
+    ) -> anyhow::Result<()> {
         if conn != self.ticks_conn {
             self.lost_before += lost(&self.ticks);
             self.ticks.clear();
@@ -168,10 +181,24 @@ impl Measure {
         self.received += 1;
         if let Some(f) = self.log.as_mut() {
             use std::io::Write;
-            let canonical = codec::encode(s)?;
+            // What the server sent, as decoded: the same bits for every client.
+            let canonical: Vec<u8> = decoded
+                .iter()
+                .flat_map(|(id, c)| {
+                    let mut b = id.to_le_bytes().to_vec();
+                    b.extend(c.x.to_le_bytes());
+                    b.extend(c.y.to_le_bytes());
+                    b.extend(c.heading.to_le_bytes());
+                    b.extend(c.speed.to_le_bytes());
+                    b.extend([c.helm as u8, c.sail]);
+                    b
+                })
+                .collect();
             writeln!(f, "{} {}", s.tick, tls::fingerprint(&canonical))?;
         }
-        let points: Vec<_> = s.ships.iter().map(|x| (x.position[0], x.position[1], x.sea_height_m)).collect();
+        self.decoded += decoded.len() as u64;
+        self.decoded_min = Some(self.decoded_min.map_or(decoded.len(), |m| m.min(decoded.len())));
+        let points: Vec<_> = probe.iter().map(|p| (p.at[0], p.at[1], p.height_m)).collect();
         let err = sea_check(&mut self.seas, s.server_time_us, &points);
         self.sea_checks += points.len() as u64;
         self.recent.push_back((s.server_time_us, points, err));
@@ -232,6 +259,9 @@ impl Measure {
                 "snapshots_lost": self.lost_before + lost(&self.ticks),
                 "sea_height_disagreement_m": self.recent.iter().fold(self.sea_disagreement_m, |m, r| m.max(r.2)),
                 "sea_height_checks": self.sea_checks,
+                "ship_states_decoded": self.decoded,
+                "ships_per_snapshot_min": self.decoded_min,
+                "ships_unposed": session.counters().unposed,
                 "interp_pose_err_m": self.interp_err_m,
                 "interp_checks": self.interp_checks,
                 "decode_errors": session.counters().malformed,

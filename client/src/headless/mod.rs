@@ -68,8 +68,12 @@ pub async fn run(opts: Options) -> anyhow::Result<serde_json::Value> {
     let endpoint = net::client_endpoint()?;
     let mut link = net::Link::spawn(endpoint.clone(), clock);
     let target = Target { addr: opts.connect.to_string(), cert_der, resume_token: opts.resume };
-    let config =
-        Config { target, name: "headless".into(), interp_delay_us: (opts.interp_delay_ms * 1e3).round() as i64 };
+    let config = Config {
+        target,
+        name: "headless".into(),
+        interp_delay_us: (opts.interp_delay_ms * 1e3).round() as i64,
+        posing: session::Posing::Sea,
+    };
     let mut session = Session::new(config, clock.now());
     let mut script = script::Running::new(opts.script.clone());
     session.handle(clock.now(), Input::Command(script.start()));
@@ -186,9 +190,9 @@ impl Run {
                         m.on_world_changed(from_us, world, &sea_bands)?;
                     }
                 }
-                Event::Snapshot { conn, snapshot, newest } => {
+                Event::Snapshot { conn, snapshot, decoded, probe, newest, .. } => {
                     if let (Some(m), Some(ship)) = (self.measure.as_mut(), session.own_ship()) {
-                        m.on_snapshot(conn, &snapshot, newest, ship)?;
+                        m.on_snapshot(conn, &snapshot, &decoded, probe, newest, ship)?;
                     }
                     if let (Some(log), true) = (self.pose_log.as_mut(), newest) {
                         let t = snapshot.server_time_us;

@@ -96,8 +96,13 @@ impl Running {
 pub fn hostile_datagram(seq: u32, i: u32) -> anyhow::Result<Vec<u8>> {
     let h = swell_shared::hash::mix64(((seq as u64) << 32) | i as u64);
     Ok(match h % 4 {
-        0 => codec::encode(&ClientMessage::Input(Input { seq: seq + 1_000_000, helm: f32::NAN, sail: f32::INFINITY }))?,
-        1 => codec::encode(&ClientMessage::Input(Input { seq: seq + 1_000_000, helm: 1e30, sail: -5.0 }))?,
+        0 => codec::encode(&ClientMessage::Input(Input {
+            seq: seq + 1_000_000,
+            helm: f32::NAN,
+            sail: f32::INFINITY,
+            ack: None,
+        }))?,
+        1 => codec::encode(&ClientMessage::Input(Input { seq: seq + 1_000_000, helm: 1e30, sail: -5.0, ack: None }))?,
         2 => {
             let mut b = codec::encode(&ClientMessage::Ping(ClockPing { client_send_us: i64::MAX, seq }))?;
             b.truncate(b.len() / 2);

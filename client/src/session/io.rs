@@ -59,6 +59,8 @@ pub struct Config {
     pub name: String,
     /// How far behind the served server time ships are shown, us.
     pub interp_delay_us: i64,
+    /// How the ships it decodes are posed.
+    pub posing: super::Posing,
 }
 
 /// What a driver or the player tells the session.
@@ -209,12 +211,20 @@ pub enum Event {
         /// The bands the server computes for it.
         sea_bands: Vec<BandChoice>,
     },
-    /// A snapshot went into the interpolation buffer (its ships in id order).
+    /// A snapshot was decoded; a newest one's ships were posed into the interpolation
+    /// buffer (a late one only fills the receiver's baselines).
     Snapshot {
         /// The connection it came on.
         conn: ConnId,
-        /// The snapshot.
+        /// The ships as this client posed them at the snapshot's time (in id order; every
+        /// ship in view, sent or sailed on; empty for a late snapshot).
         snapshot: Snapshot,
+        /// The sailing states it carried, as decoded (in id order).
+        decoded: Vec<(u32, swell_shared::net::packed::SailCode)>,
+        /// The server's sea height at a point, to check this client's sea against.
+        probe: Option<swell_shared::net::protocol::SeaProbe>,
+        /// The datagram's payload bytes.
+        wire_bytes: usize,
         /// Newer than every snapshot before (false: a late one filling its gap).
         newest: bool,
     },
@@ -294,4 +304,7 @@ pub struct Counters {
     pub requests_dropped: u64,
     /// Events dropped from a full queue.
     pub events_dropped: u64,
+    /// Ship states decoded but not posed: the class not known yet (a datagram that overtook
+    /// the stream) or no sea to pose on.
+    pub unposed: u64,
 }

@@ -40,6 +40,7 @@
 
 mod clock;
 mod io;
+mod replicas;
 mod ships;
 mod world;
 
@@ -49,6 +50,8 @@ mod tests;
 use std::collections::VecDeque;
 
 use swell_shared::net::clock::ClockSync;
+use swell_shared::net::codec;
+use swell_shared::net::packed::PackedError;
 use swell_shared::net::protocol::{
     self, ClientHello, ClientMessage, ClockPing, Fire, ServerMessage, ShipState, Welcome, PROTOCOL_VERSION,
 };
@@ -57,6 +60,7 @@ use swell_shared::sea::BandChoice;
 use swell_shared::WorldParams;
 
 pub use io::{Command, Config, ConnId, Counters, End, Event, Explosion, Input, LocalTime, Output, Target};
+pub use replicas::Posing;
 pub use ships::Hull;
 
 /// How long a server has, from the connect output, to welcome the client, us.
@@ -68,6 +72,9 @@ pub const MAX_QUEUED_REQUESTS: usize = 64;
 pub const MAX_PENDING_EVENTS: usize = 4096;
 /// How far ahead of the synced server time a snapshot may claim to be, us.
 pub const MAX_SNAPSHOT_LEAD_US: i64 = 10_000_000;
+/// The shortest time between two inputs sent to carry an ack (an ack covers the 32 ticks
+/// before it, so a skipped one loses nothing), us.
+pub const ACK_PERIOD_US: i64 = 50_000;
 
 /// Where the session stands with its current connection.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -100,6 +107,10 @@ pub struct Session {
     world: world::World,
     clock: clock::Clock,
     ships: ships::Ships,
+    replicas: replicas::Replicas,
+    /// The connection whose snapshots the receiver decodes (its server's ticks).
+    decoding: Option<ConnId>,
+    ack_sent: Option<LocalTime>,
     steer: (f32, f32),
     input_seq: u32,
     shots: u32,
@@ -125,6 +136,9 @@ impl Session {
             world: world::World::default(),
             clock: clock::Clock::default(),
             ships: ships::Ships::default(),
+            replicas: replicas::Replicas::new(config.posing),
+            decoding: None,
+            ack_sent: None,
             steer: (0.0, 0.0),
             input_seq: 0,
             shots: 0,
@@ -342,6 +356,10 @@ impl Session {
             self.emit(Event::WorldChanged { from_us: w.server_time_us, world, sea_bands: w.sea_bands.clone() });
         }
         self.ships.welcome(&w);
+        if let Some(world) = self.world.params() {
+            self.replicas.welcome(&w, world);
+        }
+        self.decoding = Some(self.conn);
         self.clock.anchor(now, w.server_time_us);
         if let Some(old) = self.leaving.take() {
             self.outputs.push_back(Output::Close { conn: old, reason: "migrated".into() });
@@ -365,7 +383,9 @@ impl Session {
                 self.emit(Event::Explosion(Explosion { id, time_us, position, radius_m, energy_j }));
             }
             E::ShipSpawned { id, class } => {
-                if !self.ships.spawned(id, &class) {
+                if self.ships.spawned(id, &class) {
+                    self.replicas.class_told(id, &class);
+                } else {
                     self.refuse(conn, "too many ships");
                 }
             }
@@ -373,10 +393,19 @@ impl Session {
                 if !ships.iter().all(|s| self.ships.spawned(s.id, &s.class)) {
                     self.refuse(conn, "too many ships");
                 }
+                for s in ships.iter().filter(|s| self.ships.knows(s.id)) {
+                    self.replicas.class_told(s.id, &s.class);
+                }
             }
-            E::ShipRemoved { id } => self.ships.removed(id),
+            E::ShipRemoved { id } => {
+                self.ships.removed(id);
+                self.replicas.removed(id);
+            }
             E::WorldChanged { time_us, world_toml, sea_bands } => match self.world.change(&world_toml, &sea_bands) {
-                Ok(world) => self.emit(Event::WorldChanged { from_us: time_us, world, sea_bands }),
+                Ok(world) => {
+                    self.replicas.world_changed(time_us, world.clone(), &sea_bands);
+                    self.emit(Event::WorldChanged { from_us: time_us, world, sea_bands })
+                }
                 Err(why) => self.refuse(conn, &why),
             },
             E::ServerShutdown { reason } if conn == self.conn => self.end(End::Shutdown { reason }),
@@ -415,16 +444,45 @@ impl Session {
                 Ok(sample) => self.emit(Event::ClockSample(sample)),
                 Err(why) => self.refuse(conn, &why),
             },
-            ServerMessage::Snapshot(mut s) => {
+            ServerMessage::Snapshot(s) => {
                 if self.world.params().is_none() {
                     return self.refuse(conn, "a snapshot before the Welcome");
+                }
+                if self.decoding != Some(conn) {
+                    // Another server's ticks: its baselines are not this receiver's.
+                    self.counters.stale += 1;
+                    return;
                 }
                 let lead =
                     self.clock.offset_us(received).map(|o| s.server_time_us as f64 - (received.as_micros() as f64 + o));
                 if lead.is_some_and(|l| l > MAX_SNAPSHOT_LEAD_US as f64) {
                     return self.refuse(conn, "a snapshot far ahead of the synced clock");
                 }
-                let newest = match self.ships.push(&mut s) {
+                let decoded = match self.replicas.decode(&s) {
+                    Ok(d) => d,
+                    // The same datagram twice, or one older than every baseline: no news.
+                    Err(PackedError::Duplicate(_) | PackedError::Stale(_)) => {
+                        self.counters.dropped_snapshots += 1;
+                        return;
+                    }
+                    Err(e) => return self.refuse(conn, &e.to_string()),
+                };
+                if self.phase == Phase::Joined
+                    && self.ack_sent.is_none_or(|t| received.as_micros().saturating_sub(t.as_micros()) >= ACK_PERIOD_US)
+                {
+                    self.ack_sent = Some(received);
+                    self.send_input();
+                }
+                let wire_bytes = codec::encode(&ServerMessage::Snapshot(s.clone())).map_or(0, |b| b.len());
+                let newest = self.ships.is_newest(s.server_time_us);
+                let mut posed = if newest || self.replicas.flat() {
+                    let posed = self.replicas.pose(s.tick, s.server_time_us, &decoded);
+                    self.counters.unposed = self.replicas.unposed;
+                    posed
+                } else {
+                    protocol::Snapshot { tick: s.tick, server_time_us: s.server_time_us, ships: Vec::new() }
+                };
+                let newest = match self.ships.push(&mut posed, newest) {
                     ships::Placed::Newest => {
                         self.counters.snapshots += 1;
                         true
@@ -438,7 +496,7 @@ impl Session {
                         return;
                     }
                 };
-                self.emit(Event::Snapshot { conn, snapshot: s, newest });
+                self.emit(Event::Snapshot { conn, snapshot: posed, decoded, probe: s.probe, wire_bytes, newest });
             }
             ServerMessage::Welcome(_) | ServerMessage::Rejected { .. } | ServerMessage::Event(_) => {
                 self.refuse(conn, "a stream message in a datagram");
@@ -461,7 +519,7 @@ impl Session {
     fn on_command(&mut self, command: Command) {
         match command {
             Command::Steer { helm, sail } => {
-                let clean = protocol::Input { seq: 0, helm, sail }.sanitize();
+                let clean = protocol::Input { seq: 0, helm, sail, ack: None }.sanitize();
                 let steer = (clean.helm, clean.sail);
                 if steer != self.steer {
                     self.steer = steer;
@@ -516,7 +574,8 @@ impl Session {
 
     fn send_input(&mut self) {
         self.input_seq = self.input_seq.wrapping_add(1);
-        let input = protocol::Input { seq: self.input_seq, helm: self.steer.0, sail: self.steer.1 };
+        let input =
+            protocol::Input { seq: self.input_seq, helm: self.steer.0, sail: self.steer.1, ack: self.replicas.ack() };
         self.outputs.push_back(Output::Datagram { conn: self.conn, message: ClientMessage::Input(input) });
     }
 

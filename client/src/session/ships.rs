@@ -6,7 +6,7 @@
 //! that was not seen yet is *late* (a datagram overtaken on the way) and still fills its
 //! gap in the buffer; the same world time twice is a duplicate and is dropped.
 
-use std::collections::HashMap;
+use std::collections::{HashMap, VecDeque};
 
 use swell_shared::net::interp::InterpBuffer;
 use swell_shared::net::protocol::{ShipState, Snapshot, Welcome};
@@ -49,14 +49,25 @@ pub(super) struct Ships {
     ids: Vec<u32>,
     hulls: HashMap<u32, Hull>,
     classes: HashMap<String, Hull>,
+    /// The times of the newest snapshots buffered (a late snapshot at one is a duplicate).
+    seen: VecDeque<i64>,
 }
+
+/// Snapshot times remembered for duplicates.
+const SEEN_TIMES: usize = 64;
 
 impl Ships {
     /// Takes a Welcome's classes and ships. The first one sizes the buffer to the server's
     /// tick; after a migration the buffer is kept (world time is one for the grid).
     pub(super) fn welcome(&mut self, w: &Welcome) {
         for c in &w.ship_classes {
-            let hull = Hull { length_m: c.length_m, beam_m: c.beam_m, depth_m: c.depth_m, draft_m: c.draft_m };
+            let class = c.class();
+            let hull = Hull {
+                length_m: class.length_m as f32,
+                beam_m: class.beam_m as f32,
+                depth_m: class.hull_depth() as f32,
+                draft_m: class.equilibrium_draft() as f32,
+            };
             self.classes.insert(c.name.clone(), hull);
         }
         for s in &w.ships {
@@ -78,17 +89,31 @@ impl Ships {
         self.hulls.remove(&id);
     }
 
-    /// Buffers `s`, its ships first put in id order (the server orders them by distance
-    /// from the receiving client).
-    pub(super) fn push(&mut self, s: &mut Snapshot) -> Placed {
+    /// Whether ship `id`'s class is known.
+    pub(super) fn knows(&self, id: u32) -> bool {
+        self.hulls.contains_key(&id)
+    }
+
+    /// Whether a snapshot at `t_us` would be the newest.
+    pub(super) fn is_newest(&self, t_us: i64) -> bool {
+        self.newest_us.is_none_or(|t| t_us > t)
+    }
+
+    /// Buffers `s` (posed, its ships in id order) if it is the newest; a late one (`newest`
+    /// false: its time is past what the replicas were posed at) only counts, unless its
+    /// time is one already seen.
+    pub(super) fn push(&mut self, s: &mut Snapshot, newest: bool) -> Placed {
         let Some(buffer) = self.buffer.as_mut() else { return Placed::Dropped };
         s.ships.sort_by_key(|x| x.id);
-        let newest = self.newest_us.is_none_or(|t| s.server_time_us > t);
+        if !newest {
+            return if self.seen.contains(&s.server_time_us) { Placed::Dropped } else { Placed::Late };
+        }
         if !buffer.push(s.clone()) {
             return Placed::Dropped;
         }
-        if !newest {
-            return Placed::Late;
+        self.seen.push_back(s.server_time_us);
+        if self.seen.len() > SEEN_TIMES {
+            self.seen.pop_front();
         }
         self.newest_us = Some(s.server_time_us);
         self.ids.clear();

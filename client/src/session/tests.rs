@@ -3,11 +3,13 @@
 
 use std::collections::VecDeque;
 
+use swell_shared::buoyancy::{SailParams, SailState, ShipInput, SpringParams, Wind};
 use swell_shared::hash::mix64;
 use swell_shared::net::clock::LOCK_SAMPLES;
+use swell_shared::net::packed::{Model, SailCode, Sender};
 use swell_shared::net::protocol::{
-    ClientMessage, ClockPong, Event as Wire, ServerMessage, ShipClassInfo, ShipClassOf, ShipState, Snapshot, Welcome,
-    PROTOCOL_VERSION,
+    ClientMessage, ClockPong, Event as Wire, PackedSnapshot, SeaProbe, ServerMessage, ShipClassInfo, ShipClassOf,
+    ShipState, Welcome, WireLayout, PROTOCOL_VERSION,
 };
 use swell_shared::scene;
 
@@ -45,30 +47,37 @@ fn welcome(ship: u32, token: u64, server_time_us: i64) -> Welcome {
             name: "sloop".into(),
             length_m: 12.0,
             beam_m: 4.0,
-            depth_m: 3.0,
-            draft_m: 1.2,
+            draft_m: 1.5,
+            mass_kg: 25_000.0,
+            block_coefficient: 0.55,
+            layout: WireLayout::Grid { along: 4, across: 2 },
         }],
+        sailing: SailParams::default(),
+        spring: SpringParams::default(),
         ships: vec![ShipClassOf { id: ship, class: "sloop".into() }],
         world_edits: true,
     }
 }
 
-fn ship(id: u32, x: f64) -> ShipState {
-    ShipState {
-        id,
-        position: [x, 0.0, 0.5],
-        velocity: [5.0, 0.0, 0.0],
-        heading: 0.0,
-        pitch: 0.0,
-        roll: 0.0,
-        sea_height_m: 0.1,
-    }
+/// A packed snapshot at tick `k` (world time `t_us`) of ships at `(id, x)` sailing east at
+/// 5 m/s, each sent whole (so it decodes whatever the receiver holds).
+fn packed(k: u64, t_us: i64, ships: &[(u32, f64)]) -> PackedSnapshot {
+    let model = Model { params: SailParams::default(), wind: Wind { speed: 3.0, dir: 0.0 } };
+    let mut codes: Vec<(u32, SailCode)> = ships
+        .iter()
+        .map(|&(id, x)| {
+            let s = SailState { x, y: 0.0, heading: 0.0, speed: 5.0 };
+            (id, SailCode::quantise(&s, ShipInput { helm: 0.0, sail: 1.0 }).expect("in range"))
+        })
+        .collect();
+    codes.sort_by_key(|c| c.0);
+    let ships = Sender::new().encode(k, t_us, &codes, &model);
+    PackedSnapshot { tick: k, server_time_us: t_us, wind: [3.0, 0.0], probe: None, ships }
 }
 
-/// A snapshot at tick `k` of a server whose ships move 0.5 m a tick (ship 2 sits at 100 m
-/// to prove the id order).
-fn snapshot(k: u64) -> Snapshot {
-    Snapshot { tick: k, server_time_us: k as i64 * TICK_US, ships: vec![ship(2, 100.0), ship(1, 0.5 * k as f64)] }
+/// A snapshot at tick `k` of a server whose ships move 0.5 m a tick (ship 2 sits at 100 m).
+fn snapshot(k: u64) -> PackedSnapshot {
+    packed(k, k as i64 * TICK_US, &[(2, 100.0), (1, 0.5 * k as f64)])
 }
 
 fn target(addr: &str, token: Option<u64>) -> Target {
@@ -76,7 +85,13 @@ fn target(addr: &str, token: Option<u64>) -> Target {
 }
 
 fn config() -> Config {
-    Config { target: target("127.0.0.1:4433", None), name: "test".into(), interp_delay_us: 150_000 }
+    // Posed at sea level: these cases are about order and time (posing has its own case).
+    Config {
+        target: target("127.0.0.1:4433", None),
+        name: "test".into(),
+        interp_delay_us: 150_000,
+        posing: Posing::Flat,
+    }
 }
 
 /// A scripted server on a link with fixed one-way delays and a seeded jitter, and the
@@ -333,10 +348,12 @@ fn snapshots_in_and_out_of_order_fill_the_buffer() {
     assert_eq!(got, [(0, true), (1, true), (3, true), (2, false), (4, true)]);
     let n = p.s.counters();
     assert_eq!((n.snapshots, n.late_snapshots, n.dropped_snapshots), (4, 1, 2));
-    assert_eq!(p.s.ships.buffered(), 5);
+    // A late snapshot is decoded (its states become baselines) but not buffered: the ships
+    // were posed past it already.
+    assert_eq!(p.s.ships.buffered(), 4);
     assert_eq!(p.s.ships.newest_us(), Some(4 * TICK_US));
     assert_eq!(p.s.ships(), [1, 2], "ships in id order");
-    // The late tick 2 is used: ship 1 at tick 2.5 is at 1.25 m, on the line.
+    // Between ticks 1 and 3, ship 1 at tick 2.5 is at 1.25 m, on the line.
     let mid = p.s.ship_at(1, 2 * TICK_US + TICK_US / 2).unwrap();
     assert!((mid.position[0] - 1.25).abs() < 1e-9, "{mid:?}");
     // A snapshot event carries the ships in id order too.
@@ -515,10 +532,10 @@ fn commands_become_inputs_shots_and_edits() {
     assert!(matches!(messages[0], ClientMessage::Hello(_)));
     assert!(matches!(&messages[1], ClientMessage::EditWorld { world_toml } if world_toml.contains("4.0")));
     assert!(matches!(messages[2], ClientMessage::Ping(_)));
-    assert_eq!(messages[3], ClientMessage::Input(protocol::Input { seq: 1, helm: 0.5, sail: 0.0 }));
+    assert_eq!(messages[3], ClientMessage::Input(protocol::Input { seq: 1, helm: 0.5, sail: 0.0, ack: None }));
     // Joined: a change of helm goes out at once; the same helm again sends nothing.
     p.handle(T0, Input::Command(Command::Steer { helm: 9.0, sail: 0.0 }));
-    let input = protocol::Input { seq: 2, helm: 1.0, sail: 0.0 };
+    let input = protocol::Input { seq: 2, helm: 1.0, sail: 0.0, ack: None };
     assert_eq!(p.poll_output(), Some(Output::Datagram { conn: ConnId(0), message: ClientMessage::Input(input) }));
     p.handle(T0, Input::Command(Command::Steer { helm: 1.0, sail: 0.0 }));
     assert_eq!(p.poll_output(), None);
@@ -594,7 +611,10 @@ fn hostile_input_is_counted_and_changes_nothing() {
     let before = fingerprint(&p.s, now);
     let counted = *p.s.counters();
     let mut nan = snapshot(1);
-    nan.ships[0].velocity[1] = f32::NAN;
+    nan.probe = Some(SeaProbe { at: [0.0, f64::NAN], height_m: 0.0 });
+    // A tick not decoded yet, whose bits are garbage.
+    let mut garbage = snapshot(p.next_tick.unwrap() + 100);
+    garbage.ships = vec![0xff; 12];
     let last_ping = p
         .sent
         .iter()
@@ -612,12 +632,13 @@ fn hostile_input_is_counted_and_changes_nothing() {
         server_send_us: st - 1,
     };
     let unknown = ClockPong { seq: 999_999, client_send_us: now.as_micros(), server_recv_us: st, server_send_us: st };
-    let future = Snapshot { tick: 9, server_time_us: st + 3_600_000_000, ships: vec![ship(1, 1e6)] };
+    let future = packed(9, st + 3_600_000_000, &[(1, 1e6)]);
     let other_seed = world_toml(3.0).replace("seed = 7", "seed = 8");
     let event = |e: Wire| ServerMessage::Event(e);
     let hostile = vec![
         Input::Malformed { conn: c, error: "truncated".into() },
         datagram(c, ServerMessage::Snapshot(nan), now),
+        datagram(c, ServerMessage::Snapshot(garbage), now),
         datagram(c, ServerMessage::Pong(forged), now),
         datagram(c, ServerMessage::Pong(unknown), now),
         datagram(c, ServerMessage::Snapshot(future), now),
@@ -654,7 +675,7 @@ fn hostile_input_is_counted_and_changes_nothing() {
     assert_eq!(fingerprint(&p.s, now), before);
     let n = *p.s.counters();
     assert_eq!(n.malformed - counted.malformed, 2, "{n:?}");
-    assert_eq!(n.refused - counted.refused, 11, "{n:?}");
+    assert_eq!(n.refused - counted.refused, 12, "{n:?}");
     assert_eq!(n.stale - counted.stale, 4, "{n:?}");
     // The real pong of that ping still counts after its forgery was refused.
     let real = ClockPong { server_send_us: st, ..forged };
@@ -678,11 +699,7 @@ fn random_inputs_never_panic_and_the_event_queue_is_bounded() {
         let k = (h >> 16) % 64;
         let t = (h >> 24) as i64 % 1_000_000_000 - 100_000_000;
         let input = match (h >> 40) % 10 {
-            0 => datagram(
-                conn,
-                ServerMessage::Snapshot(Snapshot { tick: k, server_time_us: t, ships: vec![ship(1, 1.0)] }),
-                now,
-            ),
+            0 => datagram(conn, ServerMessage::Snapshot(packed(k, t, &[(1, 1.0)])), now),
             1 => datagram(
                 conn,
                 ServerMessage::Pong(ClockPong {
@@ -766,4 +783,90 @@ fn the_session_imports_no_io() {
         checked += 1;
     }
     assert!(checked >= 4, "only {checked} session files found in {}", dir.display());
+}
+
+/// With `Posing::Sea` every ship in view is posed on the client's own sea with the server's
+/// plane fit and spring: a ship missing from a snapshot sails on, a removed one goes, and a
+/// ship whose class has not arrived is left out until it has.
+#[test]
+fn ships_are_posed_on_the_clients_own_sea_and_sail_on_between_updates() {
+    let mut p = Pair::new();
+    p.s = Session::new(Config { posing: Posing::Sea, ..config() }, T0);
+    p.join();
+    let c = ConnId(0);
+    let spawned = Wire::ShipSpawned { id: 2, class: "sloop".into() };
+    p.s.handle(p.now, Input::Stream { conn: c, message: ServerMessage::Event(spawned) });
+    let posed = |p: &mut Pair, k: u64, ships: &[(u32, f64)]| {
+        p.s.handle(p.now, datagram(c, ServerMessage::Snapshot(packed(k, k as i64 * TICK_US, ships)), p.now));
+        let events = p.take_events();
+        events
+            .into_iter()
+            .find_map(|e| match e {
+                Event::Snapshot { snapshot, .. } => Some(snapshot),
+                _ => None,
+            })
+            .expect("a snapshot event")
+    };
+    for k in 0..10 {
+        let s = posed(&mut p, k, &[(1, 0.5 * k as f64), (2, 100.0 + 0.5 * k as f64), (9, 50.0)]);
+        assert_eq!(s.ships.iter().map(|x| x.id).collect::<Vec<_>>(), [1, 2], "ship 9's class is unknown");
+        for x in &s.ships {
+            assert!((x.position[2] - x.sea_height_m).abs() < 2.0, "tick {k}: {x:?}");
+            assert!(x.pitch.abs() < 0.1 && x.roll.abs() < 0.1, "tick {k}: {x:?}");
+            assert!(x.sea_height_m.abs() < 2.0 && x.sea_height_m != 0.0, "tick {k}: on a sea: {x:?}");
+        }
+    }
+    assert_eq!(p.s.replicas.unposed, 10);
+    let at = |s: &protocol::Snapshot, id: u32| *s.ships.iter().find(|x| x.id == id).expect("posed");
+    // Ship 2 is not sent for five ticks: it is still posed, sailing on.
+    let mut x2 = at(&posed(&mut p, 10, &[(1, 5.0), (2, 105.0)]), 2).position[0];
+    for k in 11..16 {
+        let s = posed(&mut p, k, &[(1, 0.5 * k as f64)]);
+        let now = at(&s, 2).position[0];
+        assert!(now > x2 + 0.1, "tick {k}: ship 2 at {now} m, {x2} m a tick before: it does not sail on");
+        x2 = now;
+    }
+    // Its class arrives: ship 9 is posed from its next state.
+    let told = Wire::ShipClasses { ships: vec![ShipClassOf { id: 9, class: "sloop".into() }] };
+    p.s.handle(p.now, Input::Stream { conn: c, message: ServerMessage::Event(told) });
+    let s = posed(&mut p, 16, &[(1, 8.0), (9, 50.0)]);
+    assert_eq!(s.ships.iter().map(|x| x.id).collect::<Vec<_>>(), [1, 2, 9]);
+    let removed = Wire::ShipRemoved { id: 2 };
+    p.s.handle(p.now, Input::Stream { conn: c, message: ServerMessage::Event(removed) });
+    let s = posed(&mut p, 17, &[(1, 8.5)]);
+    assert_eq!(s.ships.iter().map(|x| x.id).collect::<Vec<_>>(), [1, 9]);
+    // Not updated for longer than the timeout: out of view.
+    let late = 17 + (replicas::REPLICA_TIMEOUT_US / TICK_US) as u64 + 1;
+    let s = posed(&mut p, late, &[(1, 30.0)]);
+    assert_eq!(s.ships.iter().map(|x| x.id).collect::<Vec<_>>(), [1]);
+}
+
+/// Each decoded snapshot's ack goes out in an input at once, but not more often than
+/// `ACK_PERIOD_US`.
+#[test]
+fn acks_ride_in_inputs() {
+    let mut p = Pair::joined();
+    let c = ConnId(0);
+    p.s.handle(p.now, datagram(c, ServerMessage::Snapshot(snapshot(1)), p.now));
+    p.s.handle(p.now, datagram(c, ServerMessage::Snapshot(snapshot(2)), p.now));
+    let acks: Vec<_> = p
+        .take_outputs()
+        .into_iter()
+        .filter_map(|o| match o {
+            Output::Datagram { message: ClientMessage::Input(i), .. } => Some(i.ack),
+            _ => None,
+        })
+        .collect();
+    assert_eq!(acks, [Some(swell_shared::net::packed::Ack { newest: 1, mask: 0 })], "one ack within the period");
+    p.now = p.now.saturating_add_us(ACK_PERIOD_US);
+    p.s.handle(p.now, datagram(c, ServerMessage::Snapshot(snapshot(3)), p.now));
+    let acks: Vec<_> = p
+        .take_outputs()
+        .into_iter()
+        .filter_map(|o| match o {
+            Output::Datagram { message: ClientMessage::Input(i), .. } => Some(i.ack),
+            _ => None,
+        })
+        .collect();
+    assert_eq!(acks, [Some(swell_shared::net::packed::Ack { newest: 3, mask: 0b11 })]);
 }

@@ -7,7 +7,11 @@
 //! around its ship, so its cost is proportional to the ships near it, not to the world.
 //!
 //! **Budget.** Each tick a client gets at most [`Replication::tick_budget`] bytes: the
-//! scene's `snapshot_budget_bytes_per_s` times the tick, capped by its datagram size. Its
+//! scene's `snapshot_budget_bytes_per_s` times the tick, capped by its datagram size; less
+//! the datagram's frame ([`HEADER_BYTES_MAX`]), that is a budget of bits for the packed ships
+//! ([`ship_bits_budget`]), each ship costing its packed entry (`packed::Sender::cost_bits`:
+//! a delta against what the client acknowledged, usually a byte or two, or the whole state,
+//! at most `full_bits` = `packed::full_bits_max` of the tick's ids and positions). Its
 //! own ship always goes first. Half of what is left goes to the ships updated longest ago
 //! (a round robin, which makes the staleness bound below hold), the other half by a
 //! priority accumulator (Fiedler, "State synchronization"): every tick each ship in view
@@ -16,8 +20,9 @@
 //! into view); the highest priorities are sent, and a ship sent starts again from zero.
 //!
 //! **Staleness bound.** Let `n` be the ships in a client's view (its own excluded) and
-//! `m` = [`round_robin_ships`]`(budget)` (at least that many go by age each tick). A ship
-//! that stays in view is sent again at most [`staleness_bound_ticks`]`(n, budget)` =
+//! `m` = [`round_robin_ships`]`(bits, full_bits)` (at least that many go by age each tick: each
+//! costs at most `full_bits`). A ship that stays in view is sent again at most
+//! [`staleness_bound_ticks`]`(n, bits, full_bits)` =
 //! `ceil(n / m)` ticks after it was last sent, and a ship that comes into view is sent
 //! at most that many ticks after the tick it came into view. Proof: order ships by
 //! (tick last sent, id), a ship new to the view ranking just after those sent at the tick it
@@ -60,46 +65,32 @@ impl Replication {
     }
 }
 
-/// The most bytes one [`ShipState`] takes on the wire (bincode, varint id).
-pub const SHIP_BYTES_MAX: usize = 61;
-/// The fewest bytes one [`ShipState`] takes on the wire.
-pub const SHIP_BYTES_MIN: usize = 57;
-/// The most bytes a snapshot's frame takes around its ships: the message tag, the tick and
-/// the time (varints, 9 bytes at most each) and a ship count of up to 65,535.
-pub const HEADER_BYTES_MAX: usize = 1 + 9 + 9 + 3;
+/// The most bytes a snapshot datagram takes around its packed ships: the message tag, the
+/// tick and the time (varints, 9 bytes at most each), the wind (two f32), the sea probe (a
+/// tag and three f64), and the packed bytes' length (a varint, 3 bytes up to 65,535).
+pub const HEADER_BYTES_MAX: usize = 1 + 9 + 9 + 8 + 25 + 3;
 
-/// The bytes `s` takes on the wire (the codec's varint for its id and fixed floats).
-pub fn ship_bytes(s: &ShipState) -> usize {
-    let id = match s.id {
-        0..=250 => 1,
-        251..=65_535 => 3,
-        _ => 5,
-    };
-    id + 3 * 8 + 3 * 4 + 3 * 4 + 8
+/// The fewest bits a ship's packed entry takes (an id gap, the mode, the baseline's age,
+/// the orders bit and the residual bit, one bit each).
+pub const ENTRY_BITS_MIN: usize = 5;
+
+/// The bits left for packed ships in a tick budget of `budget` bytes: the budget less the
+/// frame, the ship count's code (at most 33 bits) and the last byte's padding (7).
+pub fn ship_bits_budget(budget: usize) -> usize {
+    budget.saturating_sub(HEADER_BYTES_MAX).saturating_mul(8).saturating_sub(33 + 7)
 }
 
-/// The bytes a snapshot's frame takes around `ships` ships.
-fn header_bytes(tick: u64, time_us: i64, ships: usize) -> usize {
-    let varint = |v: u64| match v {
-        0..=250 => 1,
-        251..=65_535 => 3,
-        65_536..=0xffff_ffff => 5,
-        _ => 9,
-    };
-    let zigzag = ((time_us << 1) ^ (time_us >> 63)) as u64;
-    1 + varint(tick) + varint(zigzag) + varint(ships as u64)
-}
-
-/// Ships that go by age (oldest first) every tick with a tick budget of `budget` bytes.
-pub fn round_robin_ships(budget: usize) -> usize {
-    budget.saturating_sub(HEADER_BYTES_MAX + SHIP_BYTES_MAX) / 2 / SHIP_BYTES_MAX
+/// Ships that go by age (oldest first) every tick with `bits` for ships, each costing at most
+/// `full_bits` (the own ship's share comes off first).
+pub fn round_robin_ships(bits: usize, full_bits: usize) -> usize {
+    bits.saturating_sub(full_bits) / 2 / full_bits.max(1)
 }
 
 /// The most ticks between two updates of a ship in a view of `in_view` ships (the client's
-/// own excluded) at a tick budget of `budget` bytes; `None` if the budget sends no ship by
-/// age (under 205 bytes a tick).
-pub fn staleness_bound_ticks(in_view: usize, budget: usize) -> Option<u64> {
-    let m = round_robin_ships(budget);
+/// own excluded) with `bits` a tick for ships of at most `full_bits` each; `None` if the
+/// budget sends no ship by age.
+pub fn staleness_bound_ticks(in_view: usize, bits: usize, full_bits: usize) -> Option<u64> {
+    let m = round_robin_ships(bits, full_bits);
     (m > 0).then(|| in_view.max(1).div_ceil(m) as u64)
 }
 
@@ -226,7 +217,6 @@ struct Candidate {
     id: u32,
     priority: f64,
     index: u32,
-    bytes: u32,
 }
 
 /// A tick's ships, indexed, for every client's choice.
@@ -269,19 +259,24 @@ impl<'a> Frame<'a> {
 
 impl Interest {
     /// The ships to send this tick to a client whose ship is `own` (if it is in the frame),
-    /// within `budget` bytes: its own first, then by age, then by priority. The view is
-    /// centred on its own ship, or on `fallback` when the frame does not hold it.
+    /// as indices into [`Frame::ships`], within `bits` (see [`ship_bits_budget`]): its own
+    /// first, then by age, then by priority. `cost(i)` is what frame ship `i` costs this
+    /// client, at most `full_bits`. The view is centred on its own ship, or on `fallback`
+    /// when the frame does not hold it.
+    #[allow(clippy::too_many_arguments)]
     pub fn choose(
         &mut self,
         frame: &Frame,
         own: Option<u32>,
         fallback: [f64; 2],
         r: f64,
-        budget: usize,
-    ) -> Vec<ShipState> {
+        bits: usize,
+        full_bits: usize,
+        mut cost: impl FnMut(usize) -> usize,
+    ) -> Vec<usize> {
         let k = frame.k;
-        let own_state = own.and_then(|id| frame.ship(id));
-        let centre = own_state.map_or(fallback, |s| [s.position[0], s.position[1]]);
+        let own_index = own.and_then(|id| frame.index_of(id));
+        let centre = own_index.map_or(fallback, |i| [frame.ships[i].position[0], frame.ships[i].position[1]]);
         let mut cands = std::mem::take(&mut self.scratch);
         cands.clear();
         let r2 = r * r;
@@ -302,32 +297,32 @@ impl Interest {
             let speed = f64::from(s.velocity[0]).hypot(f64::from(s.velocity[1]));
             let drift = t.sent.as_ref().map_or(0.0, |sent| drift(sent, s, frame.time_us));
             t.priority += weight(d2.sqrt(), r, speed, drift);
-            let bytes = ship_bytes(s) as u32;
-            cands.push(Candidate { rank: t.rank, id: s.id, priority: t.priority, index: i as u32, bytes });
+            cands.push(Candidate { rank: t.rank, id: s.id, priority: t.priority, index: i as u32 });
         });
         self.in_view = cands.len();
         self.tracks.retain(|_, t| t.seen == k);
 
-        let mut out: Vec<ShipState> = Vec::new();
-        let mut used = HEADER_BYTES_MAX;
-        if let Some(s) = own_state {
-            if used + ship_bytes(s) <= budget {
-                used += ship_bytes(s);
-                out.push(*s);
+        let mut out: Vec<usize> = Vec::new();
+        let mut used = 0;
+        if let Some(i) = own_index {
+            let c = cost(i).min(full_bits);
+            if c <= bits {
+                used += c;
+                out.push(i);
             }
         }
-        // By age: the `m` oldest (at most `SHIP_BYTES_MAX` each, so all of them fit).
-        let m = round_robin_ships(budget).min(cands.len());
+        // By age: the `m` oldest (at most `full_bits` each, so all of them fit).
+        let m = round_robin_ships(bits, full_bits).min(cands.len());
         if m > 0 && m < cands.len() {
             cands.select_nth_unstable_by_key(m - 1, |c| (c.rank, c.id));
         }
         for c in &cands[..m] {
-            used += c.bytes as usize;
-            out.push(frame.ships[c.index as usize]);
+            used += cost(c.index as usize).min(full_bits);
+            out.push(c.index as usize);
         }
         // By priority: the rest of the budget, highest first.
         let rest = &mut cands[m..];
-        let room = budget.saturating_sub(used) / SHIP_BYTES_MIN + 1;
+        let room = bits.saturating_sub(used) / ENTRY_BITS_MIN + 1;
         let by_priority = |a: &Candidate, b: &Candidate| b.priority.total_cmp(&a.priority).then(a.id.cmp(&b.id));
         let top = room.min(rest.len());
         if top > 0 && top < rest.len() {
@@ -335,14 +330,18 @@ impl Interest {
         }
         rest[..top].sort_unstable_by(by_priority);
         for c in &rest[..top] {
-            if used + c.bytes as usize <= budget {
-                used += c.bytes as usize;
-                out.push(frame.ships[c.index as usize]);
+            if used + ENTRY_BITS_MIN > bits {
+                break;
+            }
+            let b = cost(c.index as usize).min(full_bits);
+            if used + b <= bits {
+                used += b;
+                out.push(c.index as usize);
             }
         }
-        debug_assert!(used <= budget.max(HEADER_BYTES_MAX));
-        debug_assert!(header_bytes(frame.tick, frame.time_us, out.len()) <= HEADER_BYTES_MAX);
-        for s in &out {
+        debug_assert!(used <= bits.max(full_bits));
+        for &i in &out {
+            let s = &frame.ships[i];
             if let Some(t) = self.tracks.get_mut(&s.id) {
                 if t.rank % 2 == 0 {
                     self.staleness_max_ticks = self.staleness_max_ticks.max(k - t.rank / 2);
@@ -359,7 +358,7 @@ impl Interest {
 mod tests {
     use super::*;
     use swell_shared::net::codec;
-    use swell_shared::net::protocol::{ServerMessage, Snapshot};
+    use swell_shared::net::protocol::ServerMessage;
 
     fn ship(id: u32, x: f64, y: f64) -> ShipState {
         ShipState {
@@ -374,21 +373,23 @@ mod tests {
     }
 
     #[test]
-    fn sizes_are_the_codecs() {
-        for id in [0, 250, 251, 65_535, 65_536, u32::MAX] {
-            let s = ship(id, 1.0, 2.0);
-            assert_eq!(ship_bytes(&s), codec::encode(&s).unwrap().len(), "id {id}");
-            assert!(ship_bytes(&s) <= SHIP_BYTES_MAX);
+    fn the_header_bound_holds_for_any_tick_time_and_probe() {
+        use swell_shared::net::protocol::{PackedSnapshot, SeaProbe};
+        for (tick, server_time_us) in [(0, 0), (7, -5), (u64::MAX, i64::MIN), (1 << 40, i64::MAX)] {
+            for probe in [None, Some(SeaProbe { at: [1e8, -1e8], height_m: -3.5 })] {
+                for n in [0usize, 1, 250, 251, 1_200, 16_384] {
+                    let msg = ServerMessage::Snapshot(PackedSnapshot {
+                        tick,
+                        server_time_us,
+                        wind: [1.0, 2.0],
+                        probe,
+                        ships: vec![7; n],
+                    });
+                    let len = codec::encode(&msg).unwrap().len();
+                    assert!(len <= HEADER_BYTES_MAX + n, "tick {tick} time {server_time_us} bytes {n}: {len}");
+                }
+            }
         }
-        for (tick, time_us, n) in [(0, 0, 0), (7, -5, 3), (u64::MAX, i64::MIN, 300), (1 << 40, i64::MAX, 1_000)] {
-            let ships: Vec<ShipState> = (0..n).map(|i| ship(i as u32, 0.0, 0.0)).collect();
-            let body: usize = ships.iter().map(ship_bytes).sum();
-            let msg = ServerMessage::Snapshot(Snapshot { tick, server_time_us: time_us, ships });
-            let len = codec::encode(&msg).unwrap().len();
-            assert_eq!(header_bytes(tick, time_us, n) + body, len, "tick {tick} time {time_us} ships {n}");
-            assert!(header_bytes(tick, time_us, n) <= HEADER_BYTES_MAX);
-        }
-        assert_eq!(header_bytes(u64::MAX, i64::MIN, 65_535), HEADER_BYTES_MAX);
     }
 
     #[test]
@@ -425,9 +426,37 @@ mod tests {
         let r = Replication { view_radius_m: 2_000.0, budget_bytes_per_s: 16_000 };
         assert_eq!(r.tick_budget(100_000, 1_200), 1_200);
         assert_eq!(r.tick_budget(50_000, 1_200), 800);
-        assert_eq!(round_robin_ships(1_200), 9); // (1200 - 22 - 61) / 2 / 61
-        assert_eq!(staleness_bound_ticks(100, 1_200), Some(12));
-        assert_eq!(staleness_bound_ticks(100, 204), None);
-        assert!(staleness_bound_ticks(100, 205).is_some());
+        let bits = ship_bits_budget(1_200);
+        assert_eq!(bits, (1_200 - 55) * 8 - 40);
+        assert_eq!(round_robin_ships(bits, 120), (bits - 120) / 240);
+        assert_eq!(staleness_bound_ticks(100, bits, 120), Some(100u64.div_ceil(((bits - 120) / 240) as u64)));
+        assert_eq!(staleness_bound_ticks(100, 239, 120), None);
+        assert!(staleness_bound_ticks(100, 360, 120).is_some());
+    }
+
+    /// ARCHITECTURE.md's figure: ids up to 4,096 within 10 km, a 1,200-byte datagram.
+    #[test]
+    fn a_full_view_of_a_thousand_is_refreshed_within_28_ticks() {
+        let full = swell_shared::net::packed::full_bits_max(4_096, 10_000.0);
+        assert_eq!(full, 124);
+        let bits = ship_bits_budget(1_200);
+        assert_eq!(round_robin_ships(bits, full), 36);
+        assert_eq!(staleness_bound_ticks(999, bits, full), Some(28));
+    }
+
+    /// Every choice fits its budget, sends its own ship first, and at least `m` by age.
+    #[test]
+    fn a_choice_fits_its_bits_and_sends_the_oldest() {
+        let ships: Vec<ShipState> = (0..400).map(|i| ship(i, (i % 20) as f64 * 50.0, (i / 20) as f64 * 50.0)).collect();
+        let frame = Frame::new(1, 1, 100_000, &ships, 2_000.0);
+        let mut interest = Interest::default();
+        let cost = |i: usize| 9 + (i * 37) % 100;
+        let (bits, full) = (2_000, 120);
+        let out = interest.choose(&frame, Some(7), [0.0; 2], 2_000.0, bits, full, cost);
+        assert_eq!(out[0], 7, "own ship first");
+        let used: usize = out.iter().map(|&i| cost(i)).sum();
+        assert!(used <= bits, "{used} bits of {bits}");
+        assert!(out.len() > round_robin_ships(bits, full), "{} ships", out.len());
+        assert_eq!(interest.in_view, 399);
     }
 }

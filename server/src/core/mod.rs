@@ -286,7 +286,7 @@ struct Persistence {
 #[derive(Debug)]
 enum Gated {
     /// Send this.
-    Output(Output),
+    Output(Box<Output>),
     /// Send the offer of this transfer (its outgoing record is durable now).
     Offer(TransferId),
     /// A lease's new end is durable: (ship ids end, transfer sequence end).
@@ -533,7 +533,7 @@ impl Server {
 
     fn release(&mut self, now: WorldTime, item: Gated) {
         match item {
-            Gated::Output(out) => self.outputs.push_back(out),
+            Gated::Output(out) => self.outputs.push_back(*out),
             Gated::Offer(t) => {
                 if let Some(c) = &mut self.cell {
                     c.send_offer(now, t, &mut self.outputs);

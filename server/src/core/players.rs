@@ -234,18 +234,7 @@ impl Server {
     /// The Welcome: the world, the classes, and the classes of the ships nearest the
     /// player's (at most [`WELCOME_SHIPS`]), so its size does not grow with the world.
     fn welcome(&self, ship: u32, token: u64) -> Welcome {
-        let classes = self
-            .sim
-            .classes()
-            .iter()
-            .map(|c| ShipClassInfo {
-                name: c.name.clone(),
-                length_m: c.length_m as f32,
-                beam_m: c.beam_m as f32,
-                depth_m: c.hull_depth() as f32,
-                draft_m: c.equilibrium_draft() as f32,
-            })
-            .collect();
+        let classes = self.sim.all_classes().iter().map(ShipClassInfo::from).collect();
         let at = self.sim.ships().iter().find(|e| e.id == ship).map_or((0.0, 0.0), |e| (e.ship.sail.x, e.ship.sail.y));
         let mut near: Vec<(f64, &crate::sim::ShipEntity)> = self
             .sim
@@ -268,6 +257,9 @@ impl Server {
             resume_token: token,
             server_time_us: self.sim.time().as_micros(),
             ship_classes: classes,
+            // Every ship sails and springs with the defaults (`Ship::new`; records carry them).
+            sailing: swell_shared::buoyancy::SailParams::default(),
+            spring: swell_shared::buoyancy::SpringParams::default(),
             ships,
             world_edits: self.config.allow_world_edits,
             sea_bands: self.sim.sea_bands(),

@@ -105,26 +105,7 @@ impl ShipRecord {
             return Err(format!("ship {}: spring_orientation has norm {norm}, not 1", self.id));
         }
         self.spring_params.validate().map_err(|e| format!("ship {}: {e}", self.id))?;
-        // Sailing performance is not validated anywhere else: a speed cap of -8e183 m/s sailed
-        // the ship 5e181 m in a tick (fuzz finding, issue #14).
-        let (sp, po) = (&self.sail_params, &self.sail_params.polar);
-        let pi = std::f64::consts::PI;
-        let sailing = [
-            ("max_speed_mps", sp.max_speed_mps, 0.0, 100.0),
-            ("speed_time_constant_s", sp.speed_time_constant_s, 1e-3, 1e4),
-            // A turning radius of zero at rest is an infinite yaw rate: a NaN heading, and a
-            // NaN position in the next snapshot (fuzz finding, issue #14).
-            ("min_turn_radius_m", sp.min_turn_radius_m, 1.0, 1e4),
-            ("turn_radius_per_speed_s", sp.turn_radius_per_speed_s, 0.0, 1e3),
-            ("min_turn_rate", sp.min_turn_rate, 0.0, 10.0),
-            ("polar.no_go_rad", po.no_go_rad, 0.0, pi),
-            ("polar.best_rad", po.best_rad, 0.0, pi),
-            ("polar.best_ratio", po.best_ratio, 0.0, 2.0),
-            ("polar.run_ratio", po.run_ratio, 0.0, 2.0),
-        ];
-        if let Some((name, x, lo, hi)) = sailing.into_iter().find(|&(_, x, lo, hi)| !(lo..=hi).contains(&x)) {
-            return Err(format!("ship {}: sail_params.{name} = {x}: must be between {lo} and {hi}", self.id));
-        }
+        self.sail_params.validate().map_err(|e| format!("ship {}: {e}", self.id))?;
         self.class.class().validate().map_err(|e| format!("ship {}: {e}", self.id))
     }
 

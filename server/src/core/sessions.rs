@@ -10,8 +10,8 @@ use std::collections::{BTreeMap, HashSet, VecDeque};
 use std::net::{IpAddr, SocketAddr};
 
 use swell_shared::buoyancy::ShipInput;
-use swell_shared::net::codec;
 use swell_shared::net::protocol::{ClientHello, ClientMessage, ClockPong, Event, ServerMessage};
+use swell_shared::net::{codec, packed};
 use swell_shared::WorldTime;
 use tracing::warn;
 
@@ -64,6 +64,8 @@ pub(super) struct Session {
     /// The ships whose classes it was told (in its Welcome, a `ShipSpawned` or a
     /// `ShipClasses`); a ship that leaves the world leaves the set.
     pub classes_told: HashSet<u32>,
+    /// Its packed snapshots' baselines and history.
+    pub packed: packed::Sender,
 }
 
 impl Session {
@@ -85,6 +87,7 @@ impl Session {
             blocked_since: None,
             interest: Interest::default(),
             classes_told: HashSet::new(),
+            packed: packed::Sender::new(),
         }
     }
 
@@ -260,6 +263,10 @@ impl Clients {
                 Some(Output::Datagram { client, bytes })
             }
             ClientMessage::Input(i) if s.inputs.take(now) => {
+                // An ack is news whatever the input's order: what it names was decoded.
+                if let Some(ack) = i.ack {
+                    s.packed.ack(ack);
+                }
                 if s.last_seq.is_none_or(|l| i.seq > l) && s.ship().is_some() {
                     s.last_seq = Some(i.seq);
                     let i = i.sanitize();
@@ -414,6 +421,7 @@ impl Clients {
         for (client, s) in &mut self.sessions {
             if let Some(id) = removed {
                 s.classes_told.remove(&id);
+                s.packed.forget(id);
             }
             if s.ship().is_none() || Some(*client) == except {
                 continue;

@@ -9,11 +9,12 @@
 
 use rayon::prelude::*;
 use swell_shared::net::codec;
-use swell_shared::net::protocol::{Event, ServerMessage, ShipClassOf, Snapshot};
+use swell_shared::net::packed::{self, Model, SailCode};
+use swell_shared::net::protocol::{Event, PackedSnapshot, SeaProbe, ServerMessage, ShipClassOf};
 
 use swell_shared::net::validate::MAX_SHIPS;
 
-use super::interest::Frame;
+use super::interest::{ship_bits_budget, Frame};
 use super::sessions::Session;
 use super::{ClientId, Output, Server};
 
@@ -28,29 +29,61 @@ impl Server {
         }
         let mut snapshot = self.sim.snapshot();
         // A ship that arrived or came back at phase 4 is still at its old time: it is in the
-        // next tick's snapshot, stepped to that tick like every other.
+        // next tick's snapshot, stepped to that tick like every other. A ship whose state does
+        // not quantise (out of the wire's range) is not sent.
         let now = self.sim.time().as_micros();
-        let mut stale = self.sim.ships().iter().map(|e| e.time_us != now);
-        snapshot.ships.retain(|_| !stale.next().unwrap_or(true));
-        // Each ship's class, in the order of the snapshot's ships.
-        let classes: Vec<&str> =
-            self.sim.ships().iter().filter(|e| e.time_us == now).map(|e| e.ship.class.name.as_str()).collect();
+        let entities = self.sim.ships();
+        let codes: Vec<Option<SailCode>> = entities
+            .iter()
+            .map(|e| (e.time_us == now).then(|| SailCode::quantise(&e.ship.sail, e.input)).flatten())
+            .collect();
+        let mut keep = codes.iter().map(Option::is_some);
+        snapshot.ships.retain(|_| keep.next().unwrap_or(false));
+        let sent: Vec<usize> = (0..entities.len()).filter(|&i| codes[i].is_some()).collect();
+        // Per frame ship: its class, its code, and where its sea height was taken.
+        let classes: Vec<&str> = sent.iter().map(|&i| entities[i].ship.class.name.as_str()).collect();
+        let codes: Vec<SailCode> = sent.iter().filter_map(|&i| codes[i]).collect();
+        let probes: Vec<SeaProbe> = sent
+            .iter()
+            .map(|&i| {
+                let e = &entities[i];
+                SeaProbe { at: [e.ship.sail.x, e.ship.sail.y], height_m: e.sea_height_m }
+            })
+            .collect();
+        // The prediction's wind, as the datagram carries it (f32), so both ends use the same.
+        let w = self.sim.wind();
+        let wind = [w.speed as f32, w.dir as f32];
+        let model = Model {
+            params: swell_shared::buoyancy::SailParams::default(),
+            wind: swell_shared::buoyancy::Wind { speed: f64::from(wind[0]), dir: f64::from(wind[1]) },
+        };
         let r = self.config.replication;
         let (tick, time_us) = (snapshot.tick, snapshot.server_time_us);
         let frame = Frame::new(self.k, tick, time_us, &snapshot.ships, r.view_radius_m);
+        let max_id = snapshot.ships.iter().map(|x| x.id).max().unwrap_or(0);
+        let max_abs = snapshot.ships.iter().map(|x| x.position[0].abs().max(x.position[1].abs())).fold(0.0, f64::max);
+        let full_bits = packed::full_bits_max(max_id, max_abs);
         let tick_us = self.config.tick_us;
         let mut playing: Vec<_> = self.clients.sessions.iter_mut().filter(|(_, s)| s.ship().is_some()).collect();
         let one = |(client, s): &mut (&ClientId, &mut Session)| {
-            let budget = r.tick_budget(tick_us, s.max_datagram);
+            let bits = ship_bits_budget(r.tick_budget(tick_us, s.max_datagram));
+            let own = s.ship();
+            let (interest, sender) = (&mut s.interest, &s.packed);
+            let cost = |i: usize| sender.cost_bits(tick, time_us, frame.ships[i].id, &codes[i], &model);
             // A client whose ship is not in this tick's frame sees around the origin.
-            let ships = s.interest.choose(&frame, s.ship(), [0.0; 2], r.view_radius_m, budget);
+            let mut chosen = interest.choose(&frame, own, [0.0; 2], r.view_radius_m, bits, full_bits, cost);
+            chosen.sort_unstable_by_key(|&i| frame.ships[i].id);
             // The classes of ships it sees for the first time go first, on the stream.
-            let untold: Vec<ShipClassOf> = ships
+            let untold: Vec<ShipClassOf> = chosen
                 .iter()
-                .filter(|x| s.classes_told.insert(x.id))
-                .filter_map(|x| frame.index_of(x.id).map(|i| ShipClassOf { id: x.id, class: classes[i].to_string() }))
+                .filter(|&&i| s.classes_told.insert(frame.ships[i].id))
+                .map(|&i| ShipClassOf { id: frame.ships[i].id, class: classes[i].to_string() })
                 .collect();
-            let message = ServerMessage::Snapshot(Snapshot { tick, server_time_us: time_us, ships });
+            let ships: Vec<(u32, SailCode)> = chosen.iter().map(|&i| (frame.ships[i].id, codes[i])).collect();
+            let probe = own.and_then(|id| frame.index_of(id)).map(|i| probes[i]);
+            let bytes = s.packed.encode(tick, time_us, &ships, &model);
+            let message =
+                ServerMessage::Snapshot(PackedSnapshot { tick, server_time_us: time_us, wind, probe, ships: bytes });
             let datagram = match codec::encode(&message) {
                 Ok(bytes) if bytes.len() <= s.max_datagram => Some(bytes),
                 // A datagram too small for even the frame: nothing to send it.

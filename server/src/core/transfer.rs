@@ -403,8 +403,9 @@ impl Cell {
         fx: &mut Effects,
     ) {
         let transfer = message.transfer();
-        let reply =
-            |fx: &mut Effects, message: LinkMessage| fx.gated.push(Gated::Output(Output::Link { to: from, message }));
+        let reply = |fx: &mut Effects, message: LinkMessage| {
+            fx.gated.push(Gated::Output(Box::new(Output::Link { to: from, message })))
+        };
         let Some(src) = self.grid.index(from) else { return };
         match message {
             LinkMessage::Offer { record, resolved_below, .. } => {

@@ -93,19 +93,24 @@ pub fn server_message(data: &[u8]) {
             }
         }
         ServerMessage::Snapshot(s) => {
-            let mut buffer = InterpBuffer::new(100_000);
-            let mut later = s.clone();
-            later.tick = later.tick.wrapping_add(1);
-            later.server_time_us = later.server_time_us.saturating_add(100_000);
-            buffer.push(s.clone());
-            buffer.push(later);
-            let render = buffer.render_time_us(50_000).expect("two snapshots");
-            for ship in s.ships.iter().take(64) {
-                for t in [render, i64::MIN, i64::MAX, s.server_time_us] {
-                    if let Some(x) = buffer.sample(ship.id, t) {
-                        x.validate().unwrap_or_else(|e| panic!("interpolation left the valid range: {e}"));
+            // The packed ships, decoded as a client would (with no baseline yet, then the
+            // same tick again): a state decoded is in range; a failure changes nothing.
+            use swell_shared::net::packed::Receiver;
+            let model = s.model(swell_shared::buoyancy::SailParams::default());
+            let mut rx = Receiver::new();
+            let before = rx.clone();
+            match rx.decode(s.tick, s.server_time_us, &s.ships, &model) {
+                Ok(ships) => {
+                    for (_, c) in ships.iter().take(64) {
+                        let st = c.state();
+                        assert!(st.x.is_finite() && st.y.is_finite() && st.heading.is_finite(), "{c:?}");
+                        assert!(st.x.abs() <= swell_shared::net::packed::MAX_POSITION_M, "{c:?}");
                     }
+                    let again = rx.clone();
+                    assert!(rx.decode(s.tick, s.server_time_us, &s.ships, &model).is_err(), "a tick decoded twice");
+                    assert_eq!(rx, again, "a refused duplicate changed the receiver");
                 }
+                Err(_) => assert_eq!(rx, before, "a failed decode changed the receiver"),
             }
         }
         _ => {}

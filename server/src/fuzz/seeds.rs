@@ -49,7 +49,16 @@ pub fn client_messages() -> Vec<(&'static str, ClientMessage)> {
             }),
         ),
         ("ping", ClientMessage::Ping(ClockPing { client_send_us: T0_US - 5_000, seq: 9 })),
-        ("input", ClientMessage::Input(Input { seq: 3, helm: -0.5, sail: 0.75 })),
+        ("input", ClientMessage::Input(Input { seq: 3, helm: -0.5, sail: 0.75, ack: None })),
+        (
+            "input_ack",
+            ClientMessage::Input(Input {
+                seq: 4,
+                helm: 0.25,
+                sail: 1.0,
+                ack: Some(swell_shared::net::packed::Ack { newest: 10_000, mask: 0x0000_00ff }),
+            }),
+        ),
         ("fire", ClientMessage::Fire(Fire { seq: 1, target: [150.0, -30.0] })),
         ("edit_world", ClientMessage::EditWorld { world_toml: edited }),
         (
@@ -59,15 +68,23 @@ pub fn client_messages() -> Vec<(&'static str, ClientMessage)> {
     ]
 }
 
-fn ship_state(id: u32, x: f64) -> ShipState {
-    ShipState {
-        id,
-        position: [x, -2.5 * x, 0.75],
-        velocity: [1.0, -2.0, 0.125],
-        heading: 1.25,
-        pitch: -0.05,
-        roll: 0.1,
-        sea_height_m: 0.3,
+/// Three ships, packed whole (a first snapshot), with the probe under the first.
+fn packed_snapshot() -> PackedSnapshot {
+    use swell_shared::buoyancy::{SailParams, SailState, ShipInput, Wind};
+    use swell_shared::net::packed::{Model, SailCode, Sender};
+    let model = Model { params: SailParams::default(), wind: Wind { speed: 9.0, dir: 0.4 } };
+    let ships: Vec<(u32, SailCode)> = (0..3)
+        .filter_map(|i| {
+            let s = SailState { x: i as f64 * 10.0, y: -25.0 * i as f64, heading: 1.25, speed: 2.0 };
+            SailCode::quantise(&s, ShipInput { helm: 0.5, sail: 1.0 }).map(|c| (i, c))
+        })
+        .collect();
+    PackedSnapshot {
+        tick: 10_000,
+        server_time_us: T0_US,
+        wind: [9.0, 0.4],
+        probe: Some(SeaProbe { at: [0.0, 0.0], height_m: 0.3 }),
+        ships: Sender::new().encode(10_000, T0_US, &ships, &model),
     }
 }
 
@@ -87,13 +104,9 @@ pub fn server_messages() -> Vec<(&'static str, ServerMessage)> {
                 resume_token: 99,
                 server_time_us: T0_US,
                 sea_bands: bands.clone(),
-                ship_classes: vec![ShipClassInfo {
-                    name: "sloop".into(),
-                    length_m: 18.0,
-                    beam_m: 5.5,
-                    depth_m: 4.0,
-                    draft_m: 1.4,
-                }],
+                ship_classes: cell::scene().ship_classes.iter().map(ShipClassInfo::from).collect(),
+                sailing: swell_shared::buoyancy::SailParams::default(),
+                spring: swell_shared::buoyancy::SpringParams::default(),
                 ships: vec![ShipClassOf { id: 5, class: "sloop".into() }],
                 world_edits: true,
             }),
@@ -108,14 +121,7 @@ pub fn server_messages() -> Vec<(&'static str, ServerMessage)> {
                 server_send_us: T0_US + 20,
             }),
         ),
-        (
-            "snapshot",
-            ServerMessage::Snapshot(Snapshot {
-                tick: 10_000,
-                server_time_us: T0_US,
-                ships: (0..3).map(|i| ship_state(i, i as f64 * 10.0)).collect(),
-            }),
-        ),
+        ("snapshot", ServerMessage::Snapshot(packed_snapshot())),
         (
             "explosion",
             ServerMessage::Event(Event::Explosion {

@@ -583,7 +583,8 @@ impl Net {
                     }
                     self.players[p].seq += 1;
                     let pl = &self.players[p];
-                    let message = ClientMessage::Input(ShipInputMsg { seq: pl.seq, helm: pl.helm, sail: pl.sail });
+                    let message =
+                        ClientMessage::Input(ShipInputMsg { seq: pl.seq, helm: pl.helm, sail: pl.sail, ack: None });
                     self.input(cell, Input::Datagram { client, message, received: self.now });
                 }
                 let next = WorldTime::from_micros(self.now.as_micros() + TICK_US);

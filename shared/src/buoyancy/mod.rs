@@ -38,6 +38,14 @@ pub struct Wind {
     pub dir: f64,
 }
 
+impl Wind {
+    /// The wind ships sail in on `world`: its first spectrum's (the wind sea), calm if it
+    /// has none. Server and clients take it from here, so they sail alike.
+    pub fn of_world(world: &crate::WorldParams) -> Wind {
+        world.spectra.first().map_or(Wind::default(), |w| Wind { speed: w.wind_speed_mps, dir: w.wind_dir_rad })
+    }
+}
+
 /// One ship as the server simulates it.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Ship {

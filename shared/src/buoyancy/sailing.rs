@@ -87,6 +87,31 @@ pub struct SailParams {
     pub polar: Polar,
 }
 
+impl SailParams {
+    /// Checks every field against the range a ship can sail with; the error names the
+    /// field and its value. (A speed cap of -8e183 m/s sailed a ship 5e181 m in a tick, and a
+    /// turning radius of zero at rest is an infinite yaw rate: fuzz findings, issue #14.)
+    pub fn validate(&self) -> Result<(), String> {
+        let (sp, po) = (self, &self.polar);
+        let pi = PI;
+        let sailing = [
+            ("max_speed_mps", sp.max_speed_mps, 0.0, 100.0),
+            ("speed_time_constant_s", sp.speed_time_constant_s, 1e-3, 1e4),
+            ("min_turn_radius_m", sp.min_turn_radius_m, 1.0, 1e4),
+            ("turn_radius_per_speed_s", sp.turn_radius_per_speed_s, 0.0, 1e3),
+            ("min_turn_rate", sp.min_turn_rate, 0.0, 10.0),
+            ("polar.no_go_rad", po.no_go_rad, 0.0, pi),
+            ("polar.best_rad", po.best_rad, 0.0, pi),
+            ("polar.best_ratio", po.best_ratio, 0.0, 2.0),
+            ("polar.run_ratio", po.run_ratio, 0.0, 2.0),
+        ];
+        match sailing.into_iter().find(|&(_, x, lo, hi)| !(lo..=hi).contains(&x)) {
+            Some((name, x, lo, hi)) => Err(format!("sail_params.{name} = {x}: must be between {lo} and {hi}")),
+            None => Ok(()),
+        }
+    }
+}
+
 impl Default for SailParams {
     /// A 40 m sloop: 8 m/s cap, 20 s time constant, `R(v) = 60 m + 10 s * v`,
     /// 0.02 rad/s steerage.

@@ -15,6 +15,17 @@ pub enum BitError {
     Overlong,
 }
 
+/// The bits [`BitWriter::gamma`] writes for `v`.
+pub fn gamma_bits(v: u64) -> usize {
+    let x = v.min((1u64 << MAX_GAMMA_BITS) - 2) + 1;
+    2 * (64 - x.leading_zeros() as usize) - 1
+}
+
+/// The bits [`BitWriter::signed`] writes for `v`.
+pub fn signed_bits(v: i64) -> usize {
+    gamma_bits(((v << 1) ^ (v >> 63)) as u64)
+}
+
 /// Writes bits most significant first.
 #[derive(Debug, Default, Clone)]
 pub struct BitWriter {
@@ -64,6 +75,20 @@ impl BitWriter {
     /// A signed value (zigzag, then [`BitWriter::gamma`]).
     pub fn signed(&mut self, v: i64) {
         self.gamma(((v << 1) ^ (v >> 63)) as u64);
+    }
+
+    /// Empties the writer (keeping its allocation).
+    pub fn clear(&mut self) {
+        self.bytes.clear();
+        (self.acc, self.n) = (0, 0);
+    }
+
+    /// Everything `other` wrote, after what this one holds.
+    pub fn append(&mut self, other: &BitWriter) {
+        for &b in &other.bytes {
+            self.bits(u64::from(b), 8);
+        }
+        self.bits(other.acc, other.n);
     }
 
     /// Bits written so far.

@@ -6,15 +6,12 @@ use super::protocol::*;
 use super::test_util::{client_messages, server_messages, SplitMix64, TEST_SEED};
 use super::validate::decode_checked;
 
-fn ship_finite(s: &ShipState) -> bool {
-    let f32s = s.velocity.iter().chain([&s.heading, &s.pitch, &s.roll]);
-    s.position.iter().all(|x| x.is_finite()) && s.sea_height_m.is_finite() && f32s.into_iter().all(|x| x.is_finite())
-}
-
 fn server_finite(msg: &ServerMessage) -> bool {
     match msg {
         ServerMessage::Welcome(w) => w.server_tick_hz.is_finite(),
-        ServerMessage::Snapshot(s) => s.ships.iter().all(ship_finite),
+        ServerMessage::Snapshot(s) => {
+            s.probe.is_none_or(|p| p.at.iter().all(|x| x.is_finite()) && p.height_m.is_finite())
+        }
         ServerMessage::Event(Event::Explosion { position, radius_m, energy_j, .. }) => {
             position.iter().all(|x| x.is_finite()) && radius_m.is_finite() && energy_j.is_finite()
         }

@@ -12,7 +12,6 @@ pub mod codec;
 pub mod interp;
 pub mod packed;
 pub mod protocol;
-pub mod snapshot_fit;
 pub mod validate;
 
 #[cfg(test)]

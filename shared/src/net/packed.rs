@@ -27,10 +27,11 @@
 //! an orders bit (then helm and sail, 16 bits); a residual bit (then the four differences,
 //! signed exp-Golomb). The last byte is padded with zeros.
 //!
-//! **Not wired yet.** The protocol's snapshot still carries [`super::protocol::ShipState`];
-//! this codec, its acks and the client's posing from its own sea are the next step (see
-//! ARCHITECTURE.md, "Replication at scale"). `swell-report replication` measures it on the
-//! server's simulation of a fleet.
+//! **On the wire** since protocol 4: [`super::protocol::PackedSnapshot::ships`] holds these
+//! bits and [`super::protocol::Input::ack`] the acks; the server's budget counts each ship's
+//! bits ([`Sender::cost_bits`], with [`full_bits_max`] for the staleness bound), and a client
+//! poses what it decodes on its own sea (`buoyancy::replica`). `swell-report replication`
+//! measures the codec on the server's simulation of a fleet.
 //!
 //! Decoding never panics and never changes the receiver on an error: every field is bounded,
 //! a baseline it does not hold is [`PackedError::NoBaseline`], and bits left over are
@@ -39,7 +40,7 @@
 use std::collections::{HashMap, VecDeque};
 use std::f64::consts::{PI, TAU};
 
-use super::bits::{BitError, BitReader, BitWriter};
+use super::bits::{gamma_bits, BitError, BitReader, BitWriter};
 use crate::buoyancy::sailing::{self, SailParams, SailState, ShipInput};
 use crate::buoyancy::Wind;
 
@@ -185,8 +186,24 @@ struct Base {
     code: SailCode,
 }
 
-/// What a sender sent at one tick: (tick, world time µs, ships).
-type Sent = (u64, i64, Vec<(u32, SailCode)>);
+/// What a sender sent at one tick.
+#[derive(Debug)]
+struct Sent {
+    tick: u64,
+    time_us: i64,
+    ships: Vec<(u32, SailCode)>,
+    /// Taken from an ack already (a tick is acked in up to 33 acks: take it once).
+    acked: bool,
+}
+
+/// The most bits one ship's entry takes in a snapshot whose ids are at most `max_id` and
+/// whose positions are at most `max_abs_m` from the origin on each axis: a full state's
+/// (a sender sends a ship whole whenever its delta would be longer, so no entry is).
+pub fn full_bits_max(max_id: u32, max_abs_m: f64) -> usize {
+    let q = (max_abs_m.clamp(0.0, MAX_POSITION_M) * POS_PER_M).ceil() as u64;
+    let cell = 2 * ((q >> CELL_BITS) + 1);
+    gamma_bits(u64::from(max_id)) + 1 + 2 * (gamma_bits(cell) + CELL_BITS as usize) + 16 + 16 + 8 + 8
+}
 
 /// Counts of what a sender sent.
 #[derive(Debug, Default, Clone, Copy, PartialEq, Eq, serde::Serialize)]
@@ -237,71 +254,96 @@ impl Sender {
         }
         w.gamma(sent.len() as u64);
         let mut prev: Option<u32> = None;
+        let mut scratch = BitWriter::new();
         for &(id, code) in &sent {
             w.gamma(prev.map_or(u64::from(id), |p| u64::from(id - p - 1)));
             prev = Some(id);
-            let base = self.baselines.get(&id).copied().filter(|b| {
-                b.tick < tick && (tick - b.tick <= HISTORY_TICKS || self.last_sent.get(&id) == Some(&b.tick))
-            });
-            match base {
-                None => {
-                    self.counts.full += 1;
-                    w.bit(false);
-                    for v in [code.x, code.y] {
-                        w.signed(v >> CELL_BITS);
-                        w.bits((v & ((1 << CELL_BITS) - 1)) as u64, CELL_BITS);
-                    }
-                    w.bits(u64::from(code.heading), 16);
-                    w.bits(u64::from(code.speed), 16);
-                    w.bits(u64::from(code.helm as u8), 8);
-                    w.bits(u64::from(code.sail), 8);
-                }
-                Some(b) => {
+            scratch.clear();
+            match self.delta(&mut scratch, tick, time_us, id, &code, model) {
+                Some(exact) if scratch.bit_len() <= full_body_bits(&code) => {
                     self.counts.delta += 1;
-                    w.bit(true);
-                    w.gamma(tick - b.tick - 1);
-                    let p = b.code.predict((time_us - b.time_us) as f64 * 1e-6, model);
-                    let orders = (code.helm, code.sail) != (p.helm, p.sail);
-                    w.bit(orders);
-                    if orders {
-                        w.bits(u64::from(code.helm as u8), 8);
-                        w.bits(u64::from(code.sail), 8);
-                    }
-                    let r = residual(&code, &p);
-                    let exact = r == [0; 4];
                     self.counts.exact += u64::from(exact);
-                    w.bit(!exact);
-                    if !exact {
-                        for v in r {
-                            w.signed(v);
-                        }
-                    }
+                    w.append(&scratch);
+                }
+                _ => {
+                    self.counts.full += 1;
+                    write_full(&mut w, &code);
                 }
             }
             self.last_sent.insert(id, tick);
         }
-        self.history.push_back((tick, time_us, sent));
+        self.history.push_back(Sent { tick, time_us, ships: sent, acked: false });
         while self.history.len() as u64 > HISTORY_TICKS {
             self.history.pop_front();
         }
         w.finish()
     }
 
+    /// The most bits ship `id` in state `code` adds to this client's snapshot of `tick`: its
+    /// entry (a delta if it has a usable baseline and the delta is shorter, else whole) and
+    /// an id gap of at most its id. What the budget counts.
+    pub fn cost_bits(&self, tick: u64, time_us: i64, id: u32, code: &SailCode, model: &Model) -> usize {
+        let mut scratch = BitWriter::new();
+        let body = match self.delta(&mut scratch, tick, time_us, id, code, model) {
+            Some(_) => scratch.bit_len().min(full_body_bits(code)),
+            None => full_body_bits(code),
+        };
+        gamma_bits(u64::from(id)) + body
+    }
+
+    /// Writes ship `id`'s delta against its baseline (mode bit included) into `w`; whether
+    /// its prediction was exact, or `None` without a baseline usable at `tick`.
+    fn delta(
+        &self,
+        w: &mut BitWriter,
+        tick: u64,
+        time_us: i64,
+        id: u32,
+        code: &SailCode,
+        model: &Model,
+    ) -> Option<bool> {
+        let b = self.baselines.get(&id).copied().filter(|b| {
+            b.tick < tick && (tick - b.tick <= HISTORY_TICKS || self.last_sent.get(&id) == Some(&b.tick))
+        })?;
+        w.bit(true);
+        w.gamma(tick - b.tick - 1);
+        let p = b.code.predict((time_us - b.time_us) as f64 * 1e-6, model);
+        let orders = (code.helm, code.sail) != (p.helm, p.sail);
+        w.bit(orders);
+        if orders {
+            w.bits(u64::from(code.helm as u8), 8);
+            w.bits(u64::from(code.sail), 8);
+        }
+        let r = residual(code, &p);
+        let exact = r == [0; 4];
+        w.bit(!exact);
+        if !exact {
+            for v in r {
+                w.signed(v);
+            }
+        }
+        Some(exact)
+    }
+
     /// Takes the client's ack: each ship in the acknowledged ticks gets that state as its
-    /// baseline if it is newer than the one it has.
+    /// baseline if it is newer than the one it has. A tick is taken once, however many acks
+    /// name it.
     pub fn ack(&mut self, ack: Ack) {
         let ticks = std::iter::once(ack.newest)
             .chain((0..32).filter(|i| ack.mask & (1 << i) != 0).filter_map(|i| ack.newest.checked_sub(1 + i)));
         for t in ticks {
-            let Some((_, time_us, ships)) = self.history.iter().find(|h| h.0 == t) else {
+            let Some(sent) = self.history.iter_mut().find(|h| h.tick == t) else {
                 self.counts.acks_unknown += 1;
                 continue;
             };
+            if std::mem::replace(&mut sent.acked, true) {
+                continue;
+            }
             self.counts.acks += 1;
-            for &(id, code) in ships {
+            for &(id, code) in &sent.ships {
                 let newer = self.baselines.get(&id).is_none_or(|b| b.tick < t);
                 if newer {
-                    self.baselines.insert(id, Base { tick: t, time_us: *time_us, code });
+                    self.baselines.insert(id, Base { tick: t, time_us: sent.time_us, code });
                 }
             }
         }
@@ -312,6 +354,26 @@ impl Sender {
         self.baselines.remove(&id);
         self.last_sent.remove(&id);
     }
+}
+
+/// A full state's entry without its id gap: the mode bit, the cell and offset of each axis,
+/// heading, speed, helm and sail.
+fn write_full(w: &mut BitWriter, code: &SailCode) {
+    w.bit(false);
+    for v in [code.x, code.y] {
+        w.signed(v >> CELL_BITS);
+        w.bits((v & ((1 << CELL_BITS) - 1)) as u64, CELL_BITS);
+    }
+    w.bits(u64::from(code.heading), 16);
+    w.bits(u64::from(code.speed), 16);
+    w.bits(u64::from(code.helm as u8), 8);
+    w.bits(u64::from(code.sail), 8);
+}
+
+/// The bits [`write_full`] writes for `code`.
+fn full_body_bits(code: &SailCode) -> usize {
+    1 + [code.x, code.y].iter().map(|v| super::bits::signed_bits(v >> CELL_BITS) + CELL_BITS as usize).sum::<usize>()
+        + 48
 }
 
 /// The differences of x, y, heading (the short way round) and speed.
@@ -565,6 +627,53 @@ mod tests {
         // is often a step off: still a couple of bytes a ship.
         assert!(per_ship < 2.5, "{per_ship:.2} bytes a ship update; counts {:?}", tx.counts);
         assert_eq!(tx.counts.full, full_early, "whole states after the start: {:?}", tx.counts);
+    }
+
+    /// What the budget counts bounds what the encoder writes: every tick, the bytes are at
+    /// most the ship count's code, the sum of `cost_bits` and a byte's padding, and no ship
+    /// costs more than `full_bits_max` of the tick's ids and coordinates.
+    #[test]
+    fn cost_bits_bound_the_snapshot_and_the_full_state_bounds_every_cost() {
+        let m = model();
+        let mut fleet = Fleet::new(200);
+        let (mut tx, mut rx) = (Sender::new(), Receiver::new());
+        for tick in 1..=60u64 {
+            let ships = fleet.step(&m);
+            let t_us = tick as i64 * 100_000;
+            let max_id = ships.iter().map(|s| s.0).max().unwrap();
+            let max_abs = fleet.ships.iter().map(|s| s.1.x.abs().max(s.1.y.abs())).fold(0.0, f64::max);
+            let full = full_bits_max(max_id, max_abs);
+            let costs: Vec<usize> = ships.iter().map(|(id, c)| tx.cost_bits(tick, t_us, *id, c, &m)).collect();
+            assert!(costs.iter().all(|&c| c <= full), "tick {tick}: a cost over {full} bits: {costs:?}");
+            let bound = gamma_bits(ships.len() as u64) + costs.iter().sum::<usize>() + 7;
+            let packet = tx.encode(tick, t_us, &ships, &m);
+            assert!(packet.len() * 8 <= bound, "tick {tick}: {} bits, bound {bound}", packet.len() * 8);
+            rx.decode(tick, t_us, &packet, &m).unwrap();
+            tx.ack(rx.ack().unwrap());
+        }
+        assert!(tx.counts.delta > 10_000, "{:?}", tx.counts);
+    }
+
+    /// Appending one writer to another is writing its bits after.
+    #[test]
+    fn an_appended_writer_reads_back_in_order() {
+        let (mut a, mut b) = (BitWriter::new(), BitWriter::new());
+        a.bits(0b101, 3);
+        b.gamma(1_000);
+        b.bits(0x3ffff, 18);
+        b.signed(-77);
+        a.append(&b);
+        a.bit(true);
+        let bytes = a.finish();
+        let mut r = BitReader::new(&bytes);
+        assert_eq!(r.bits(3).unwrap(), 0b101);
+        assert_eq!(r.gamma().unwrap(), 1_000);
+        assert_eq!(r.bits(18).unwrap(), 0x3ffff);
+        assert_eq!(r.signed().unwrap(), -77);
+        assert!(r.bit().unwrap());
+        assert!(r.only_padding_left());
+        b.clear();
+        assert_eq!(b.bit_len(), 0);
     }
 
     /// Snapshots delivered out of order (each held back up to three ticks) and duplicated:

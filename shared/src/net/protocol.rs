@@ -12,8 +12,10 @@
 //!   (sequenced, the server keeps the highest `seq`),
 //!   [`ClientMessage::Ping`] / [`ServerMessage::Pong`] (retransmission would
 //!   bias clock samples, so a lost ping is simply a lost sample) and
-//!   [`ServerMessage::Snapshot`] (fitted to the datagram size by
-//!   [`Snapshot::encode_within`]).
+//!   [`ServerMessage::Snapshot`], a [`PackedSnapshot`]: the sailing states of the ships
+//!   in the client's view, quantised and delta-coded against what the client acknowledged
+//!   ([`super::packed`]; the acks ride in [`Input::ack`]). Heave, pitch and roll never
+//!   cross the wire: a client poses every ship on its own sea.
 //!
 //! The ship a client controls is identified by its connection, never by a
 //! field in [`Input`]. Every decoded message must pass
@@ -22,9 +24,9 @@
 use serde::{Deserialize, Serialize};
 
 /// Protocol version; a peer with another version is rejected.
-pub const PROTOCOL_VERSION: u32 = 3;
+pub const PROTOCOL_VERSION: u32 = 4;
 /// QUIC ALPN identifier.
-pub const ALPN: &[u8] = b"swell/3";
+pub const ALPN: &[u8] = b"swell/4";
 
 /// First message from a client on the reliable stream.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -61,8 +63,14 @@ pub struct Welcome {
     /// bands, so a client checks them on the same bands. Empty: every band at the scene's
     /// sizes.
     pub sea_bands: Vec<crate::sea::BandChoice>,
-    /// The hull sizes of the world's ship classes, so a client draws each ship at its size.
+    /// The world's ship classes, whole (hull, mass, sample layout): a client poses each
+    /// ship with its class's plane fit, as the server does, and draws it at its size.
     pub ship_classes: Vec<ShipClassInfo>,
+    /// How every ship of this world sails: a client sails a ship on between updates, and
+    /// decodes its packed state against a prediction, with the server's model.
+    pub sailing: crate::buoyancy::SailParams,
+    /// The pose spring every ship's pose goes through, as on the server.
+    pub spring: crate::buoyancy::SpringParams,
     /// The classes of the ships nearest the client's at the Welcome (at most 256, so that
     /// the Welcome does not grow with the world); every other ship's arrives as
     /// [`Event::ShipSpawned`] or [`Event::ShipClasses`] before the first snapshot that
@@ -73,19 +81,87 @@ pub struct Welcome {
     pub world_edits: bool,
 }
 
-/// A ship class's hull, as a client needs it to draw the ship.
+/// A ship class, whole: what a client needs to pose a ship as the server does (the
+/// [`crate::buoyancy::ShipClass`] it stands for, in a form the codec carries).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct ShipClassInfo {
     /// Class name (at most 256 bytes).
     pub name: String,
     /// Waterline length, m.
-    pub length_m: f32,
-    /// Beam, m.
-    pub beam_m: f32,
-    /// Keel to deck, m.
-    pub depth_m: f32,
-    /// Equilibrium draft, m (how deep the hull presses the water: its wake's source).
-    pub draft_m: f32,
+    pub length_m: f64,
+    /// Waterline beam, m.
+    pub beam_m: f64,
+    /// Design draft, m.
+    pub draft_m: f64,
+    /// Displacement mass, kg.
+    pub mass_kg: f64,
+    /// Block coefficient.
+    pub block_coefficient: f64,
+    /// Where the water height is sampled.
+    pub layout: WireLayout,
+}
+
+/// [`crate::buoyancy::SampleLayout`] on the wire.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum WireLayout {
+    /// A regular grid of `along` x `across` samples.
+    Grid {
+        /// Columns along the keel.
+        along: u32,
+        /// Rows across the beam.
+        across: u32,
+    },
+    /// Two rows of `n` samples.
+    KeelAndBeam {
+        /// Samples per row.
+        n: u32,
+    },
+}
+
+impl From<&crate::buoyancy::ShipClass> for ShipClassInfo {
+    fn from(c: &crate::buoyancy::ShipClass) -> Self {
+        use crate::buoyancy::SampleLayout as L;
+        let n = |v: usize| u32::try_from(v).unwrap_or(u32::MAX);
+        ShipClassInfo {
+            name: c.name.clone(),
+            length_m: c.length_m,
+            beam_m: c.beam_m,
+            draft_m: c.draft_m,
+            mass_kg: c.mass_kg,
+            block_coefficient: c.block_coefficient,
+            layout: match c.layout {
+                L::Grid { along, across } => WireLayout::Grid { along: n(along), across: n(across) },
+                L::KeelAndBeam { n: k } => WireLayout::KeelAndBeam { n: n(k) },
+            },
+        }
+    }
+}
+
+impl PackedSnapshot {
+    /// The prediction model of these packed ships: the Welcome's sailing in this wind.
+    pub fn model(&self, sailing: crate::buoyancy::SailParams) -> super::packed::Model {
+        let wind = crate::buoyancy::Wind { speed: f64::from(self.wind[0]), dir: f64::from(self.wind[1]) };
+        super::packed::Model { params: sailing, wind }
+    }
+}
+
+impl ShipClassInfo {
+    /// The class it stands for (check it with [`crate::buoyancy::ShipClass::validate`]).
+    pub fn class(&self) -> crate::buoyancy::ShipClass {
+        use crate::buoyancy::SampleLayout as L;
+        crate::buoyancy::ShipClass {
+            name: self.name.clone(),
+            length_m: self.length_m,
+            beam_m: self.beam_m,
+            draft_m: self.draft_m,
+            mass_kg: self.mass_kg,
+            block_coefficient: self.block_coefficient,
+            layout: match self.layout {
+                WireLayout::Grid { along, across } => L::Grid { along: along as usize, across: across as usize },
+                WireLayout::KeelAndBeam { n } => L::KeelAndBeam { n: n as usize },
+            },
+        }
+    }
 }
 
 /// Which class a ship is.
@@ -145,17 +221,27 @@ pub struct Input {
     pub helm: f32,
     /// Sail / throttle, 0 ..= 1.
     pub sail: f32,
+    /// The packed snapshots this client decoded (see [`super::packed`]): the server takes
+    /// what they carried as the baselines of the next ones. The client sends an input with
+    /// every snapshot it decodes, so acks ride in its datagrams whether or not it steers.
+    pub ack: Option<super::packed::Ack>,
 }
 
 impl Input {
     /// Maps NaN/inf to 0 and clamps helm to [-1, 1] and sail to [0, 1].
     pub fn sanitize(self) -> Self {
         let finite = |x: f32| if x.is_finite() { x } else { 0.0 };
-        Self { seq: self.seq, helm: finite(self.helm).clamp(-1.0, 1.0), sail: finite(self.sail).clamp(0.0, 1.0) }
+        Self {
+            seq: self.seq,
+            helm: finite(self.helm).clamp(-1.0, 1.0),
+            sail: finite(self.sail).clamp(0.0, 1.0),
+            ack: self.ack,
+        }
     }
 }
 
-/// One ship's state in a [`Snapshot`].
+/// One ship's posed state in a [`Snapshot`]: what the server's simulation holds and what a
+/// client's replicas reconstruct (not itself on the wire since protocol 4).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct ShipState {
     /// Ship id.
@@ -170,19 +256,50 @@ pub struct ShipState {
     pub pitch: f32,
     /// Roll (rad).
     pub roll: f32,
-    /// Sea surface height (m) the server computed under the ship.
+    /// Sea surface height (m) under the ship, on the sea of the process that posed it.
     pub sea_height_m: f64,
 }
 
-/// World state at one tick (datagram).
+/// The posed ships at one tick: the server's simulation at a tick, or a client's replicas
+/// at a snapshot's time (what its interpolation buffer holds). Not on the wire: the
+/// datagram is a [`PackedSnapshot`].
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Snapshot {
     /// Simulation tick.
     pub tick: u64,
     /// Server world time (us) of this tick.
     pub server_time_us: i64,
-    /// Ships (possibly only the nearest; see [`Snapshot::encode_within`]).
+    /// Ships.
     pub ships: Vec<ShipState>,
+}
+
+/// The server's sea height at one point at a snapshot's time: a client computes the same
+/// point on its own sea and must get the same bits (every process computes the same waves;
+/// this is how a client checks it, live).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct SeaProbe {
+    /// Where, m (the client's own ship's position at the tick).
+    pub at: [f64; 2],
+    /// The server's sea height there (its bands, [`Welcome::sea_bands`]), m.
+    pub height_m: f64,
+}
+
+/// One tick's ships for one client (datagram): their sailing states and orders, packed
+/// ([`super::packed`]: quantised, delta-coded against the newest baseline the client
+/// acknowledged, in increasing id order).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PackedSnapshot {
+    /// Simulation tick (per server: the baselines' clock).
+    pub tick: u64,
+    /// Server world time (us) of this tick.
+    pub server_time_us: i64,
+    /// The wind the packed prediction sails in (speed m/s, direction rad): carried, so that a
+    /// client decodes exactly even when a world edit's event is still on its way.
+    pub wind: [f32; 2],
+    /// The server's sea height under the client's own ship, when it is in the world.
+    pub probe: Option<SeaProbe>,
+    /// The packed ships (at most [`super::validate::MAX_PACKED_BYTES`]).
+    pub ships: Vec<u8>,
 }
 
 /// Discrete world events (reliable stream).
@@ -281,8 +398,8 @@ pub enum ServerMessage {
     },
     /// Clock pong (datagram).
     Pong(ClockPong),
-    /// World snapshot (datagram).
-    Snapshot(Snapshot),
+    /// The ships in the client's view at a tick (datagram).
+    Snapshot(PackedSnapshot),
     /// World event (stream).
     Event(Event),
 }

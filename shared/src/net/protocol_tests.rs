@@ -30,7 +30,7 @@ fn every_message_round_trips_and_validates() {
 
 #[test]
 fn input_non_finite_fields_named() {
-    let ok = Input { seq: 1, helm: 0.0, sail: 0.5 };
+    let ok = Input { seq: 1, helm: 0.0, sail: 0.5, ack: None };
     for bad in BAD {
         assert_eq!(non_finite_field(&Input { helm: bad, ..ok }), "helm");
         assert_eq!(non_finite_field(&Input { sail: bad, ..ok }), "sail");
@@ -40,13 +40,13 @@ fn input_non_finite_fields_named() {
 #[test]
 fn input_sanitize_maps_non_finite_and_clamps() {
     for bad in BAD {
-        let s = Input { seq: 1, helm: bad, sail: bad }.sanitize();
+        let s = Input { seq: 1, helm: bad, sail: bad, ack: None }.sanitize();
         assert_eq!((s.helm, s.sail), (0.0, 0.0));
     }
-    let s = Input { seq: 2, helm: -7.0, sail: 3.0 }.sanitize();
+    let s = Input { seq: 2, helm: -7.0, sail: 3.0, ack: None }.sanitize();
     assert_eq!((s.seq, s.helm, s.sail), (2, -1.0, 1.0));
     s.validate().unwrap();
-    let out = Input { seq: 2, helm: 1.5, sail: 0.0 };
+    let out = Input { seq: 2, helm: 1.5, sail: 0.0, ack: None };
     assert!(matches!(out.validate(), Err(ValidationError::OutOfRange { .. })));
 }
 
@@ -147,7 +147,7 @@ fn version_mismatch_detected() {
 
 #[test]
 fn decode_checked_rejects_hostile_nan() {
-    let bytes = encode(&ClientMessage::Input(Input { seq: 1, helm: f32::NAN, sail: 0.0 })).unwrap();
+    let bytes = encode(&ClientMessage::Input(Input { seq: 1, helm: f32::NAN, sail: 0.0, ack: None })).unwrap();
     let err = decode_checked::<ClientMessage>(&bytes).unwrap_err();
     assert!(matches!(err, ProtocolError::Invalid(ValidationError::NonFinite { .. })));
     let err = decode_checked::<ClientMessage>(&bytes[..2]).unwrap_err();

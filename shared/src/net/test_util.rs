@@ -48,6 +48,26 @@ pub fn ship(id: u32, x: f64) -> ShipState {
     }
 }
 
+/// A packed snapshot of five ships (sent whole, as to a client with no baseline).
+pub fn packed_snapshot() -> PackedSnapshot {
+    use super::packed::{Model, SailCode, Sender};
+    let model =
+        Model { params: crate::buoyancy::SailParams::default(), wind: crate::buoyancy::Wind { speed: 9.0, dir: 0.4 } };
+    let ships: Vec<(u32, SailCode)> = (0..5)
+        .map(|i| {
+            let s = crate::buoyancy::SailState { x: i as f64 * 10.0, y: -25.0 * i as f64, heading: 1.25, speed: 2.0 };
+            (i, SailCode::quantise(&s, crate::buoyancy::ShipInput { helm: 0.5, sail: 1.0 }).expect("in range"))
+        })
+        .collect();
+    PackedSnapshot {
+        tick: 1000,
+        server_time_us: 33_333_000,
+        wind: [9.0, 0.4],
+        probe: Some(SeaProbe { at: [12.5, -3.0], height_m: 0.42 }),
+        ships: Sender::new().encode(1000, 33_333_000, &ships, &model),
+    }
+}
+
 /// One of every client message.
 pub fn client_messages() -> Vec<ClientMessage> {
     vec![
@@ -57,7 +77,13 @@ pub fn client_messages() -> Vec<ClientMessage> {
             resume_token: Some(42),
         }),
         ClientMessage::Ping(ClockPing { client_send_us: 1_234_567, seq: 9 }),
-        ClientMessage::Input(Input { seq: 3, helm: -0.5, sail: 0.75 }),
+        ClientMessage::Input(Input { seq: 3, helm: -0.5, sail: 0.75, ack: None }),
+        ClientMessage::Input(Input {
+            seq: 4,
+            helm: 0.25,
+            sail: 1.0,
+            ack: Some(super::packed::Ack { newest: 1_000, mask: 0xffff_fffe }),
+        }),
         ClientMessage::Fire(Fire { seq: 1, target: [250.0, -30.0] }),
         ClientMessage::EditWorld { world_toml: "[ocean]\ndepth_m = 40.0\n".into() },
     ]
@@ -81,20 +107,20 @@ pub fn server_messages() -> Vec<ServerMessage> {
                 name: "sloop".into(),
                 length_m: 18.0,
                 beam_m: 5.5,
-                depth_m: 3.2,
                 draft_m: 1.4,
+                mass_kg: 90_000.0,
+                block_coefficient: 0.6,
+                layout: WireLayout::Grid { along: 4, across: 2 },
             }],
+            sailing: crate::buoyancy::SailParams::default(),
+            spring: crate::buoyancy::SpringParams::default(),
             ships: vec![ShipClassOf { id: 5, class: "sloop".into() }],
             world_edits: false,
             sea_bands: vec![crate::sea::BandChoice { index: 0, n: 128 }, crate::sea::BandChoice { index: 2, n: 32 }],
         }),
         ServerMessage::Rejected { reason: "version".into() },
         ServerMessage::Pong(ClockPong { seq: 9, client_send_us: 1, server_recv_us: 2, server_send_us: 3 }),
-        ServerMessage::Snapshot(Snapshot {
-            tick: 1000,
-            server_time_us: 33_333_000,
-            ships: (0..5).map(|i| ship(i, i as f64 * 10.0)).collect(),
-        }),
+        ServerMessage::Snapshot(packed_snapshot()),
         ServerMessage::Event(explosion),
         ServerMessage::Event(Event::ShipSpawned { id: 5, class: "sloop".into() }),
         ServerMessage::Event(Event::ShipClasses {

@@ -34,8 +34,10 @@ pub const MAX_CERT_BYTES: usize = 16 * 1024;
 pub const MAX_WORLD_TOML_BYTES: usize = 32 * 1024;
 /// Largest hull dimension accepted, m.
 pub const MAX_SHIP_SIZE_M: f64 = 1e4;
-/// Most ships accepted in one snapshot.
+/// Most ships accepted in one list (a snapshot, a Welcome's classes, a `ShipClasses`).
 pub const MAX_SHIPS: usize = 4096;
+/// Most packed bytes accepted in one [`PackedSnapshot`] (a datagram is far smaller).
+pub const MAX_PACKED_BYTES: usize = 16 * 1024;
 
 /// Why a decoded message was rejected.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -73,6 +75,14 @@ pub enum ValidationError {
         len: usize,
         /// Limit.
         max: usize,
+    },
+    /// A structured field failed its own checks.
+    #[error("{field}: {why}")]
+    Invalid {
+        /// Path of the field.
+        field: String,
+        /// What its check said (naming the inner field and value).
+        why: String,
     },
     /// The peer speaks another protocol version.
     #[error("protocol version {theirs} is not ours ({ours})")]
@@ -186,12 +196,13 @@ impl Validate for Welcome {
         }
         for (i, c) in self.ship_classes.iter().enumerate() {
             string(&format!("ship_classes[{i}].name"), &c.name, MAX_STRING_BYTES)?;
-            for (name, v) in
-                [("length_m", c.length_m), ("beam_m", c.beam_m), ("depth_m", c.depth_m), ("draft_m", c.draft_m)]
-            {
-                float(|| format!("ship_classes[{i}].{name}"), v.into(), 0.0, MAX_SHIP_SIZE_M)?;
-            }
+            let why = |e: crate::buoyancy::HullError| e.to_string();
+            c.class()
+                .validate()
+                .map_err(|e| ValidationError::Invalid { field: format!("ship_classes[{i}]"), why: why(e) })?;
         }
+        self.sailing.validate().map_err(|why| ValidationError::Invalid { field: "sailing".into(), why })?;
+        self.spring.validate().map_err(|e| ValidationError::Invalid { field: "spring".into(), why: e.to_string() })?;
         for (i, s) in self.ships.iter().enumerate() {
             string(&format!("ships[{i}].class"), &s.class, MAX_STRING_BYTES)?;
         }
@@ -253,6 +264,28 @@ impl Validate for Snapshot {
         }
         for (i, ship) in self.ships.iter().enumerate() {
             ship.validate_at(&format!("ships[{i}]"))?;
+        }
+        Ok(())
+    }
+}
+
+impl Validate for PackedSnapshot {
+    fn validate(&self) -> Result<(), ValidationError> {
+        time("server_time_us", self.server_time_us)?;
+        if self.ships.len() > MAX_PACKED_BYTES {
+            return Err(ValidationError::TooMany {
+                field: "ships".into(),
+                len: self.ships.len(),
+                max: MAX_PACKED_BYTES,
+            });
+        }
+        sym(|| "wind[0]".into(), self.wind[0].into(), MAX_ABS_SPEED_MPS)?;
+        sym(|| "wind[1]".into(), self.wind[1].into(), MAX_ABS_ANGLE_RAD)?;
+        if let Some(p) = &self.probe {
+            for (i, &x) in p.at.iter().enumerate() {
+                sym(|| format!("probe.at[{i}]"), x, MAX_ABS_POSITION_M)?;
+            }
+            sym(|| "probe.height_m".into(), p.height_m, MAX_ABS_SEA_HEIGHT_M)?;
         }
         Ok(())
     }
