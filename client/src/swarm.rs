@@ -11,7 +11,7 @@
 //! What each client measures, as it sees it:
 //! - **bytes**: each snapshot's datagram payload (its canonical encoding, which is the
 //!   bytes the server sent: the codec has one encoding per message), per second joined;
-//! - **ship updates**: ship states received; `bytes_per_ship_update` is all the payload
+//! - **ship updates**: ship states decoded; `bytes_per_ship_update` is all the payload
 //!   bytes over all the ship states;
 //! - **ships in view**: ships in each newest snapshot (the server sends a subset of the
 //!   view per tick under its byte budget, so this is what arrives per tick, and
@@ -25,10 +25,11 @@
 //! - **snapshot gap**: the longest world-time gap between two snapshots a client took,
 //!   and the time from the connect to the Welcome and to the first snapshot.
 //!
-//! `pose_err_max_m` / `pose_err_max_rad` are `null`: the snapshots this protocol version
-//! sends carry the server's own pose (position, heading, pitch, roll), so the client has
-//! no pose of its own to compare; they become measurable when the client poses replicas on
-//! its own sea.
+//! `pose_err_max_m` / `pose_err_max_rad` are `null`: the swarm's sessions decode the packed
+//! sailing states but pose nothing (`Posing::Flat`: a CPU sea and hundreds of ships' plane
+//! fits per session would measure the swarm's machine, not the server). The agreement of a
+//! client's own poses with the server's is measured by a headless client's `--pose-log`
+//! (`tests/tests/pose_log.rs`).
 
 use std::collections::HashMap;
 use std::net::SocketAddr;
@@ -406,7 +407,7 @@ fn summary(opts: &Options, stats: &[Stats], wall_s: f64) -> serde_json::Value {
         "ends": ends,
         "pose_err_max_m": null,
         "pose_err_max_rad": null,
-        "pose_err_note": "not measurable yet: snapshots carry the server's own pose, so the client has none of its own to compare",
+        "pose_err_note": "not measured here: the swarm's sessions pose nothing (no sea for hundreds of clients); a headless client's --pose-log against the server's is the measure (tests/tests/pose_log.rs)",
     }})
 }
 

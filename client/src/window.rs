@@ -150,9 +150,15 @@ fn read_session(
     let time = server_us.map(WorldTime::from_micros);
     let delay = s.interp_delay_us();
     let own_id = s.own_ship();
+    // The player's own ship is drawn where it is predicted to be now (the helm answers at
+    // once); the others as they were, the interpolation delay behind.
+    let own_now = s.own_predicted(now);
     let s = &*s;
     let ship_at = |id: u32, render_us: i64| -> Option<ShipDraw> {
-        let st = s.ship_at(id, render_us)?;
+        let st = match own_now {
+            Some(p) if Some(id) == own_id => p,
+            _ => s.ship_at(id, render_us)?,
+        };
         let hull = s.hull(id);
         let size = [hull.length_m, hull.beam_m, hull.depth_m];
         let velocity = [st.velocity[0], st.velocity[1]];

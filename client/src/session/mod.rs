@@ -40,6 +40,7 @@
 
 mod clock;
 mod io;
+mod predict;
 mod replicas;
 mod ships;
 mod world;
@@ -49,6 +50,7 @@ mod tests;
 
 use std::collections::VecDeque;
 
+use swell_shared::buoyancy::ShipInput;
 use swell_shared::net::clock::ClockSync;
 use swell_shared::net::codec;
 use swell_shared::net::packed::PackedError;
@@ -108,6 +110,7 @@ pub struct Session {
     clock: clock::Clock,
     ships: ships::Ships,
     replicas: replicas::Replicas,
+    prediction: predict::Prediction,
     /// The connection whose snapshots the receiver decodes (its server's ticks).
     decoding: Option<ConnId>,
     ack_sent: Option<LocalTime>,
@@ -137,6 +140,7 @@ impl Session {
             clock: clock::Clock::default(),
             ships: ships::Ships::default(),
             replicas: replicas::Replicas::new(config.posing),
+            prediction: predict::Prediction::default(),
             decoding: None,
             ack_sent: None,
             steer: (0.0, 0.0),
@@ -175,7 +179,7 @@ impl Session {
                 }
             }
             Input::Closed { conn, reason } => self.on_closed(conn, reason),
-            Input::Command(c) => self.on_command(c),
+            Input::Command(c) => self.on_command(now, c),
             Input::Timeout => self.on_timeout(now),
         }
     }
@@ -248,6 +252,29 @@ impl Session {
     /// is locked; before the first pong the Welcome's time advanced by the local time since.
     pub fn server_time(&mut self, now: LocalTime) -> Option<i64> {
         self.clock.server_time(now)
+    }
+
+    /// The own ship now, predicted (see `predict.rs`): its newest state from the server
+    /// sailed on to the synced server time under the orders given since, posed with the
+    /// heave, pitch and roll of its newest pose on this client's sea. What a window draws for
+    /// the player, so the helm answers at once; `None` before its first state.
+    pub fn own_predicted(&mut self, now: LocalTime) -> Option<ShipState> {
+        let t = self.clock.server_time(now)?;
+        let own = self.own_ship?;
+        let wind = swell_shared::buoyancy::Wind::of_world(self.world.params()?);
+        let tick_us = self.ships.tick_us();
+        let s = self.prediction.at(t, tick_us, self.replicas.sailing(), wind)?;
+        let posed = self.ships.sample(own, t);
+        let (sin, cos) = s.heading.sin_cos();
+        Some(ShipState {
+            id: own,
+            position: [s.x, s.y, posed.map_or(0.0, |p| p.position[2])],
+            velocity: [(s.speed * cos) as f32, (s.speed * sin) as f32, posed.map_or(0.0, |p| p.velocity[2])],
+            heading: s.heading as f32,
+            pitch: posed.map_or(0.0, |p| p.pitch),
+            roll: posed.map_or(0.0, |p| p.roll),
+            sea_height_m: posed.map_or(0.0, |p| p.sea_height_m),
+        })
     }
 
     /// How far behind the served server time ships are shown, us.
@@ -473,6 +500,9 @@ impl Session {
                     self.ack_sent = Some(received);
                     self.send_input();
                 }
+                if let Some(own) = self.own_ship.and_then(|id| decoded.iter().find(|d| d.0 == id)) {
+                    self.prediction.on_state(s.server_time_us, own.1);
+                }
                 let wire_bytes = codec::encode(&ServerMessage::Snapshot(s.clone())).map_or(0, |b| b.len());
                 let newest = self.ships.is_newest(s.server_time_us);
                 let mut posed = if newest || self.replicas.flat() {
@@ -516,7 +546,7 @@ impl Session {
         }
     }
 
-    fn on_command(&mut self, command: Command) {
+    fn on_command(&mut self, now: LocalTime, command: Command) {
         match command {
             Command::Steer { helm, sail } => {
                 let clean = protocol::Input { seq: 0, helm, sail, ack: None }.sanitize();
@@ -525,6 +555,12 @@ impl Session {
                     self.steer = steer;
                     if self.phase == Phase::Joined {
                         self.send_input();
+                        // It reaches the server half a round trip from now.
+                        if let Some(t) = self.clock.server_time(now) {
+                            let arrives = t.saturating_add(self.clock.rtt_us().unwrap_or(0) / 2);
+                            let orders = ShipInput { helm: f64::from(steer.0), sail: f64::from(steer.1) };
+                            self.prediction.on_steer(arrives, orders);
+                        }
                     }
                 }
             }

@@ -74,6 +74,11 @@ impl Replicas {
         Replicas { posing, sailing: SailParams::default(), spring: SpringParams::default(), ..Default::default() }
     }
 
+    /// How every ship sails (the Welcome's).
+    pub(super) fn sailing(&self) -> &SailParams {
+        &self.sailing
+    }
+
     /// Whether ships are left unposed.
     pub(super) fn flat(&self) -> bool {
         self.posing == Posing::Flat

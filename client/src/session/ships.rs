@@ -49,6 +49,7 @@ pub(super) struct Ships {
     ids: Vec<u32>,
     hulls: HashMap<u32, Hull>,
     classes: HashMap<String, Hull>,
+    tick_us: Option<i64>,
     /// The times of the newest snapshots buffered (a late snapshot at one is a duplicate).
     seen: VecDeque<i64>,
 }
@@ -73,7 +74,9 @@ impl Ships {
         for s in &w.ships {
             self.spawned(s.id, &s.class);
         }
-        self.buffer.get_or_insert_with(|| InterpBuffer::new((1e6 / w.server_tick_hz).round() as i64));
+        let tick_us = (1e6 / w.server_tick_hz).round() as i64;
+        self.tick_us.get_or_insert(tick_us);
+        self.buffer.get_or_insert_with(|| InterpBuffer::new(tick_us));
     }
 
     /// A ship entered the world; false if too many are known already.
@@ -119,6 +122,11 @@ impl Ships {
         self.ids.clear();
         self.ids.extend(s.ships.iter().map(|x| x.id));
         Placed::Newest
+    }
+
+    /// The server's tick, us (100 ms before a Welcome).
+    pub(super) fn tick_us(&self) -> i64 {
+        self.tick_us.unwrap_or(100_000)
     }
 
     /// The ships of the newest snapshot, in id order.
