@@ -53,6 +53,8 @@ const SKY: ((f64, f64), (f64, f64)) = ((0.27, 0.44), (0.03, 0.2));
 const SEA: ((f64, f64), (f64, f64)) = ((0.6, 0.95), (0.6, 0.95));
 /// The player's ship, 2.2 lengths + 20 m ahead of the eye and below it: about the centre.
 const SHIP: ((f64, f64), (f64, f64)) = ((0.4, 0.6), (0.35, 0.75));
+/// The sea below the ship: its columns, 80% to 95% of the height.
+const BELOW: ((f64, f64), (f64, f64)) = ((0.4, 0.6), (0.8, 0.95));
 
 /// Checks that a frame shows a bright, even sky (the sun's haze makes it grey as often as
 /// blue), a darker, blue-ish sea with waves (its luma varies) and a ship about the centre;
@@ -61,9 +63,15 @@ fn sky_sea_and_ship(rgba: &[u8], w: u32, h: u32) -> Result<String, String> {
     let [sky, sky_sd, sky_r, sky_b] = region(rgba, w, h, SKY.0, SKY.1);
     let [sea, sea_sd, sea_r, sea_b] = region(rgba, w, h, SEA.0, SEA.1);
     let hull = hull_pixels(rgba, w, h, SHIP.0, SHIP.1);
+    // The hull-coloured pixels of the sea below the ship (a warm sun's glints), scaled to the
+    // ship's box: a ship is what stands well above that.
+    let area = |r: ((f64, f64), (f64, f64))| (r.0 .1 - r.0 .0) * (r.1 .1 - r.1 .0);
+    let glints = hull_pixels(rgba, w, h, BELOW.0, BELOW.1) as f64 * area(SHIP) / area(BELOW);
+    let need = (3.0 * glints).max(200.0);
     let seen = format!(
         "sky luma {sky:.1} (sd {sky_sd:.1}, red {sky_r:.1}, blue {sky_b:.1}); sea luma {sea:.1} (sd {sea_sd:.1}, \
-         red {sea_r:.1}, blue {sea_b:.1}); {hull} hull pixels about the centre"
+         red {sea_r:.1}, blue {sea_b:.1}); {hull} hull pixels about the centre (the sea's glints: {glints:.0} in \
+         as much sea)"
     );
     let problems = [
         (sky > 100.0, "the sky is not bright"),
@@ -71,7 +79,7 @@ fn sky_sea_and_ship(rgba: &[u8], w: u32, h: u32) -> Result<String, String> {
         (sea < sky - 20.0, "the sea is not darker than the sky"),
         (sea_sd > 3.0, "the sea has no waves (flat luma)"),
         (sea_b > sea_r, "the sea is not blue-ish"),
-        (hull >= 200, "no ship about the centre"),
+        (hull as f64 >= need, "no ship about the centre"),
     ];
     match problems.iter().filter(|(ok, _)| !ok).map(|(_, why)| *why).collect::<Vec<_>>() {
         p if p.is_empty() => Ok(seen),

@@ -21,6 +21,18 @@ pub fn bin(name: &str) -> PathBuf {
     BUILT.get_or_init(|| {
         let mut cmd = Command::new(env!("CARGO"));
         cmd.args(["build", "--bins", "--workspace"]).current_dir(workspace_root());
+        // Not this test's package variables: ring's build script reruns when they change
+        // (`rerun-if-env-changed`), and with it rustls, quinn and both binaries, 60 to 80 s
+        // each time a test's build and a plain one alternate.
+        for (k, _) in std::env::vars_os() {
+            let k = k.to_string_lossy();
+            let own = ["CARGO_PKG_", "CARGO_MANIFEST_", "CARGO_CRATE_", "CARGO_BIN_", "CARGO_PRIMARY_PACKAGE"]
+                .iter()
+                .any(|p| k.starts_with(p));
+            if own || k == "CARGO_TARGET_TMPDIR" {
+                cmd.env_remove(&*k);
+            }
+        }
         if dir.file_name().is_some_and(|p| p == "release") {
             cmd.arg("--release");
         }
