@@ -15,6 +15,7 @@ pub mod health;
 pub mod link;
 pub mod options;
 pub mod pose_log;
+pub mod priority;
 pub mod serve;
 pub mod signal;
 pub mod sim;

@@ -1,8 +1,10 @@
 //! `swell-server`: the Swell dedicated server.
 //!
 //! - `swell-server [--scene SCENE] [--bind ADDR:PORT] [--tick-hz HZ] [--port-file FILE]
-//!   [--cert-out FILE] [--duration S] [--json] [--full] [--threads N] [--pose-log FILE]` serves the world of a scene over QUIC: the sea
-//!   and the ships it owns, posed by plane-fit buoyancy, at a low tick rate.
+//!   [--cert-out FILE] [--duration S] [--json] [--full] [--threads N] [--network-nice N]
+//!   [--pose-log FILE]` serves the world of a scene over QUIC: the sea and the ships it owns,
+//!   posed by plane-fit buoyancy, at a low tick rate; its network threads run below the tick
+//!   (`swell_server::priority`).
 //! - `swell-server --grid GRID --cell X,Y [--grid-secret-file FILE] [--store FILE] ...` runs
 //!   one cell of a grid of servers (see `swell_server::grid`).
 //! - `swell-server plan SCENE [--json]` prints the resolved sea of a scene and the planner's
@@ -92,6 +94,11 @@ struct RunArgs {
     /// the same for any count.
     #[arg(long, env = "SWELL_THREADS")]
     threads: Option<usize>,
+    /// How many steps of nice (0 to 19) the network's threads (connections, handshakes, the
+    /// endpoint) run below the tick's, so that a flood of connections cannot make the tick
+    /// late on a busy machine. 0: the same priority. Linux only.
+    #[arg(long, default_value_t = swell_server::priority::NETWORK_NICE, env = "SWELL_NETWORK_NICE")]
+    network_nice: i32,
 }
 
 #[derive(clap::Args, Debug)]
@@ -285,14 +292,9 @@ fn run(args: RunArgs) -> anyhow::Result<()> {
             args.max_clients
         );
     }
-    match args.threads {
-        Some(0) => anyhow::bail!("--threads 0: must be at least 1"),
-        Some(n) => rayon::ThreadPoolBuilder::new()
-            .num_threads(n)
-            .build_global()
-            .with_context(|| format!("--threads {n}: cannot start the thread pool"))?,
-        None => {} // rayon's default: one thread per core
-    }
+    let network_nice = swell_server::priority::check_network_nice(args.network_nice)?;
+    // The tick's pool, from this thread (at the tick's priority) before any network thread.
+    swell_server::priority::start_tick_pool(args.threads)?;
     let extras = Extras {
         grid,
         health_bind: args.health_port.map(|p| SocketAddr::new(bind.ip(), p)),
@@ -317,6 +319,7 @@ fn run(args: RunArgs) -> anyhow::Result<()> {
             ..Default::default()
         },
     };
-    let runtime = tokio::runtime::Builder::new_multi_thread().worker_threads(2).enable_all().build()?;
+    // The driver ticks on this thread (`block_on`); connections run on the runtime's threads.
+    let runtime = swell_server::priority::network_runtime(2, network_nice)?;
     runtime.block_on(serve_with(opts, extras))
 }

@@ -107,11 +107,12 @@ fn a_stream_sink_is_refused_and_costs_little_memory() {
     assert!(delivered(&h) >= 0.95, "honest client: {h}");
 }
 
-#[test]
-fn ghosts_leave_the_world_as_it_was() {
-    let _one = serial();
-    let dir = util::temp_dir("ghosts");
-    let server = server::start(&dir, "open_ocean", &[]);
+/// 2,000 cycles of connect, Hello and vanish (8 at once) against a server on `scene`: the
+/// world's ships return to the scene's, a new client is welcomed within 1 s; returns the tick
+/// mean (the median of the per-second windows) calm and during the flood, ms.
+fn ghosts(scene: &str) -> (f64, f64) {
+    let dir = util::temp_dir(&format!("ghosts_{scene}"));
+    let server = server::start(&dir, scene, &[]);
     std::thread::sleep(Duration::from_secs(3));
     let scene_ships = ships(&server.last().expect("a status line"));
     let tick_means = |from: usize, to: usize| -> Vec<f64> {
@@ -139,16 +140,36 @@ fn ghosts_leave_the_world_as_it_was() {
     println!("tick means calm {calm:.2?}, during {during:.2?}");
     let (calm_ms, during_ms) = (median(calm), median(during));
     println!(
-        "ghosts: {a}\nships {} (scene {scene_ships}); join {join:.3} s; tick mean {calm_ms:.2} -> {during_ms:.2} ms",
+        "ghosts on {scene}: {a}\nships {} (scene {scene_ships}); join {join:.3} s; tick mean {calm_ms:.2} -> {during_ms:.2} ms",
         ships(&last)
     );
     assert_eq!(ships(&last), scene_ships, "ghost ships: {last}");
     assert_eq!(last["clients"], 0);
     assert!(join < 1.0, "a new client waited {join} s for its Welcome");
+    (calm_ms, during_ms)
+}
+
+#[test]
+fn ghosts_leave_the_world_as_it_was() {
+    let _one = serial();
+    let (calm_ms, during_ms) = ghosts("open_ocean");
     // Within 20%, and 0.2 ms: the during windows pose up to 8 more ships (the ghosts' own,
     // while they last) and join and drop ~30 connections a tick, on a tick of a third of a
     // millisecond (REPORT.md "Attacks" quotes the figures).
     assert!(during_ms <= calm_ms * 1.2 + 0.2, "tick mean {calm_ms:.2} ms before, {during_ms:.2} ms during");
+}
+
+/// The bound, 20% and no floor, on the 400-ship fleet, whose tick is real work (on
+/// rayon's pool) and on which the ghosts' own ships (8 at most at once) are noise. With the
+/// network's threads at nice 10 (`swell_server::priority`) the tick's threads wait about half
+/// as long for a core as without, but on this loaded 2-core machine the tick mean still rose
+/// 15-50% in 7 runs (REPORT.md "Attacks"), so it is not yet a CI test.
+#[test]
+#[ignore = "the tick mean rises 15-50% on a loaded 2-core machine; REPORT.md \"Attacks\""]
+fn ghosts_on_the_fleet_keep_the_tick_within_20_percent() {
+    let _one = serial();
+    let (calm_ms, during_ms) = ghosts("fleet");
+    assert!(during_ms <= calm_ms * 1.2, "tick mean {calm_ms:.2} ms before, {during_ms:.2} ms during");
 }
 
 #[test]
