@@ -161,11 +161,11 @@ fn ghosts_leave_the_world_as_it_was() {
 
 /// The bound, 20% and no floor, on the 400-ship fleet, whose tick is real work (on
 /// rayon's pool) and on which the ghosts' own ships (8 at most at once) are noise. With the
-/// network's threads at nice 10 (`swell_server::priority`) the tick's threads wait about half
-/// as long for a core as without, but on this loaded 2-core machine the tick mean still rose
-/// 15-50% in 7 runs (REPORT.md "Attacks"), so it is not yet a CI test.
+/// network's threads at nice 10 (`swell_server::priority`) the rise is smaller than without
+/// (median +37% against +52% in 5 alternating pairs), but on the loaded 2-core machine the tick
+/// mean rose 12-50% in 8 runs, 2 of them within 20% (REPORT.md "Attacks"): not yet a CI test.
 #[test]
-#[ignore = "the tick mean rises 15-50% on a loaded 2-core machine; REPORT.md \"Attacks\""]
+#[ignore = "the tick mean rises 12-50% on a loaded 2-core machine; REPORT.md \"Attacks\""]
 fn ghosts_on_the_fleet_keep_the_tick_within_20_percent() {
     let _one = serial();
     let (calm_ms, during_ms) = ghosts("fleet");
