@@ -8,6 +8,8 @@ mod util;
 
 use std::time::Instant;
 
+use swell_server::core::interest;
+
 use swell_tests::scale;
 
 /// Swarm clients.
@@ -38,12 +40,18 @@ fn fifty_swarm_clients_on_the_fleet_keep_the_tick_and_none_starves() {
     assert!(t["tick_late_max_ms"].as_f64().unwrap() <= LATE_MAX_MS, "{ctx}");
     // Every client got snapshots all along: none of its gaps between two snapshots is over
     // a second (ten ticks), and it saw its ships again within the server's staleness bound
-    // (the round robin's: 400 ships in view, 1,600 bytes a tick, about 3 s at 10 Hz; the
-    // bound asserted is twice that, for the ticks a loaded machine runs late).
+    // (the round robin's with every ship whole: the fleet's 400 and the players' in view, ids
+    // under 512 within 2,048 m, a 1,200-byte datagram: 11 ticks; the bound asserted is twice
+    // that, for the ticks a loaded machine runs late). One run: 1.0 s at most, 0.4 s per
+    // client's median, 1.3 bytes a ship update, 332 ships a snapshot.
+    let full = swell_shared::net::packed::full_bits_max(511, 2_048.0);
+    let bits = interest::ship_bits_budget(1_200);
+    let bound = interest::staleness_bound_ticks(400 + CLIENTS, bits, full).expect("a bound") as f64;
     assert!(s["snapshot_gap_max_ms"]["max"].as_f64().unwrap() <= 1_000.0, "{ctx}");
-    assert!(s["staleness_max_ms"].as_f64().unwrap() <= 6_000.0, "{ctx}");
-    assert!(s["ships_in_view_mean"].as_f64().unwrap() >= 10.0, "{ctx}");
-    assert!(s["bytes_per_ship_update"].as_f64().unwrap() > 0.0, "{ctx}");
+    assert!(s["staleness_max_ms"].as_f64().unwrap() <= 2.0 * bound * 100.0, "bound {bound} ticks: {ctx}");
+    assert!(s["ships_in_view_mean"].as_f64().unwrap() >= 100.0, "{ctx}");
+    // The target: at most 4 bytes a ship update on average.
+    assert!(s["bytes_per_ship_update"].as_f64().unwrap() <= 4.0, "{ctx}");
     assert_eq!(s["malformed"], 0, "{ctx}");
     eprintln!("load test: {:.1} s wall\n{ctx}", started.elapsed().as_secs_f64());
 }
