@@ -1,6 +1,6 @@
 //! The tick before the network: the threads of a server and their CPU priorities.
 //!
-//! The driver ticks the world on the thread that calls [`Runtime::block_on`] (the main
+//! The driver ticks the world on the thread that calls [`tokio::runtime::Runtime::block_on`] (the main
 //! thread of `swell-server`), a large world's tick runs on rayon's global pool as well, and
 //! every connection, the accept loop and quinn's endpoint run on the tokio runtime's threads.
 //! When a flood of handshakes keeps those threads busy on a machine with few cores, the
