@@ -41,7 +41,7 @@ fn fifty_swarm_clients_on_the_fleet_keep_the_tick_and_none_starves() {
     // Every client got snapshots all along: none of its gaps between two snapshots is over
     // a second (ten ticks), and it saw its ships again within the server's staleness bound
     // (the round robin's with every ship whole: the fleet's 400 and the players' in view, ids
-    // under 512 within 2,048 m, a 1,200-byte datagram: 11 ticks; the bound asserted is twice
+    // under 512 within 2,048 m, a 1,200-byte datagram: 12 ticks; the bound asserted is twice
     // that, for the ticks a loaded machine runs late). One run: 1.0 s at most, 0.4 s per
     // client's median, 1.3 bytes a ship update, 332 ships a snapshot.
     let full = swell_shared::net::packed::full_bits_max(511, 2_048.0);

@@ -442,6 +442,9 @@ mod tests {
         let bits = ship_bits_budget(1_200);
         assert_eq!(round_robin_ships(bits, full), 36);
         assert_eq!(staleness_bound_ticks(999, bits, full), Some(28));
+        // The load test's: the fleet's 450 ships, ids under 512 within 2,048 m.
+        let fleet = swell_shared::net::packed::full_bits_max(511, 2_048.0);
+        assert_eq!(staleness_bound_ticks(450, bits, fleet), Some(12));
     }
 
     /// Every choice fits its budget, sends its own ship first, and at least `m` by age.

@@ -173,6 +173,27 @@ impl<'a> BitReader<'a> {
 mod tests {
     use super::*;
 
+    /// `gamma_bits` and `signed_bits` are exactly what the writer writes (the budget counts
+    /// with them), for small, odd, power-of-two and extreme values.
+    #[test]
+    fn the_bit_counts_are_the_writers() {
+        let mut values: Vec<u64> = (0..300).collect();
+        for k in 1..41 {
+            values.extend([(1u64 << k) - 2, (1u64 << k) - 1, 1u64 << k]);
+        }
+        values.extend([u64::MAX, (1 << 40) - 2, 12_345_678]);
+        for v in values {
+            let mut w = BitWriter::new();
+            w.gamma(v);
+            assert_eq!(gamma_bits(v), w.bit_len(), "gamma {v}");
+            for s in [v as i64, -(v as i64), (v as i64).wrapping_neg().wrapping_sub(1)] {
+                let mut w = BitWriter::new();
+                w.signed(s);
+                assert_eq!(signed_bits(s), w.bit_len(), "signed {s}");
+            }
+        }
+    }
+
     #[test]
     fn fields_and_codes_round_trip() {
         let mut w = BitWriter::new();

@@ -200,9 +200,11 @@ struct Sent {
 /// whose positions are at most `max_abs_m` from the origin on each axis: a full state's
 /// (a sender sends a ship whole whenever its delta would be longer, so no entry is).
 pub fn full_bits_max(max_id: u32, max_abs_m: f64) -> usize {
-    let q = (max_abs_m.clamp(0.0, MAX_POSITION_M) * POS_PER_M).ceil() as u64;
-    let cell = 2 * ((q >> CELL_BITS) + 1);
-    gamma_bits(u64::from(max_id)) + 1 + 2 * (gamma_bits(cell) + CELL_BITS as usize) + 16 + 16 + 8 + 8
+    // Coordinates within [-q, q] steps: cells from (-q) >> CELL_BITS to q >> CELL_BITS, the
+    // widest of their codes on either end.
+    let q = (max_abs_m.clamp(0.0, MAX_POSITION_M) * POS_PER_M).ceil() as i64;
+    let cell = super::bits::signed_bits(q >> CELL_BITS).max(super::bits::signed_bits((-q) >> CELL_BITS));
+    gamma_bits(u64::from(max_id)) + 1 + 2 * (cell + CELL_BITS as usize) + 16 + 16 + 8 + 8
 }
 
 /// Counts of what a sender sent.
@@ -652,6 +654,34 @@ mod tests {
             tx.ack(rx.ack().unwrap());
         }
         assert!(tx.counts.delta > 10_000, "{:?}", tx.counts);
+    }
+
+    /// A whole ship's entry is exactly `full_body_bits` and its id's code, `cost_bits` is
+    /// exactly that for a ship without a baseline, and `full_bits_max` is reached by the
+    /// worst ship it bounds (the largest id, the most negative coordinates) and by no more:
+    /// 124 bits for ids to 4,096 within 10 km (ARCHITECTURE.md's figure).
+    #[test]
+    fn whole_states_cost_exactly_what_they_take_and_the_bound_is_tight() {
+        let m = model();
+        let tx = Sender::new();
+        for (id, max_abs) in [(0u32, 0.0), (4_096, 10_000.0), (511, 2_048.0), (u32::MAX, MAX_POSITION_M), (77, 1.0)] {
+            let full = full_bits_max(id, max_abs);
+            for (x, y) in [(-max_abs, -max_abs), (max_abs, max_abs), (0.0, -max_abs), (0.3 * max_abs, 0.0)] {
+                let c =
+                    SailCode::quantise(&SailState { x, y, heading: 3.0, speed: 7.5 }, ShipInput::default()).unwrap();
+                let mut w = BitWriter::new();
+                write_full(&mut w, &c);
+                assert_eq!(w.bit_len(), full_body_bits(&c), "id {id} at ({x}, {y})");
+                let cost = tx.cost_bits(1, 100_000, id, &c, &m);
+                assert_eq!(cost, gamma_bits(u64::from(id)) + w.bit_len(), "id {id} at ({x}, {y})");
+                assert!(cost <= full, "id {id} at ({x}, {y}): {cost} bits, bound {full}");
+                if x == -max_abs && y == -max_abs {
+                    assert_eq!(cost, full, "the bound is not reached by its worst ship: id {id}, {max_abs} m");
+                }
+            }
+        }
+        assert_eq!(full_bits_max(4_096, 10_000.0), 124);
+        assert_eq!(full_bits_max(511, 2_048.0), 110);
     }
 
     /// Appending one writer to another is writing its bits after.
