@@ -684,6 +684,57 @@ mod tests {
         assert_eq!(full_bits_max(511, 2_048.0), 110);
     }
 
+    /// Ships sent on alternate ticks (as interest management sends them) with every other ack
+    /// lost: a ship's baseline can only come from an ack's mask, and it does. Every snapshot
+    /// decodes, and after the start no ship is sent whole again.
+    #[test]
+    fn baselines_come_from_the_acks_mask() {
+        let m = model();
+        let mut fleet = Fleet::new(60);
+        let (mut tx, mut rx) = (Sender::new(), Receiver::new());
+        let mut full_after_start = 0;
+        for tick in 1..=80u64 {
+            let all = fleet.step(&m);
+            // Odd ids on odd ticks, even ids on even ticks.
+            let ships: Vec<(u32, SailCode)> = all.into_iter().filter(|s| u64::from(s.0 % 2) == tick % 2).collect();
+            let t_us = tick as i64 * 100_000;
+            let before = tx.counts.full;
+            let packet = tx.encode(tick, t_us, &ships, &m);
+            if tick > 4 {
+                full_after_start += tx.counts.full - before;
+            }
+            let got = rx.decode(tick, t_us, &packet, &m).unwrap_or_else(|e| panic!("tick {tick}: {e}"));
+            assert!(got == ships, "tick {tick}: decoded something else");
+            if tick % 2 == 0 {
+                // Only even ticks' acks arrive: the odd ships' ticks are in their masks.
+                tx.ack(rx.ack().unwrap());
+            }
+        }
+        assert_eq!(full_after_start, 0, "ships sent whole after the start: {:?}", tx.counts);
+        assert!(tx.counts.delta >= 60 * 36, "{:?}", tx.counts);
+        assert_eq!(tx.counts.acks, 80, "each acked tick taken once: {:?}", tx.counts);
+    }
+
+    /// A ship whose state is far from its prediction (it jumped 100 km and turned about: a
+    /// grid's handover, a fuzzed record) is sent whole: its delta would be longer, and no
+    /// entry may pass the bound the budget counts with.
+    #[test]
+    fn a_delta_longer_than_the_whole_state_is_sent_whole() {
+        let m = model();
+        let (mut tx, mut rx) = (Sender::new(), Receiver::new());
+        let s = SailState { x: 10.0, y: 20.0, heading: 0.5, speed: 3.0 };
+        let c = SailCode::quantise(&s, ShipInput { helm: 0.0, sail: 1.0 }).unwrap();
+        let p = tx.encode(1, 100_000, &[(9, c)], &m);
+        rx.decode(1, 100_000, &p, &m).unwrap();
+        tx.ack(rx.ack().unwrap());
+        let far = SailState { x: 100_010.0, y: -99_980.0, heading: -2.6, speed: 12.0 };
+        let jumped = SailCode::quantise(&far, ShipInput { helm: -1.0, sail: 0.2 }).unwrap();
+        let p = tx.encode(2, 200_000, &[(9, jumped)], &m);
+        assert_eq!(tx.counts.full, 2, "{:?}", tx.counts);
+        assert!(p.len() * 8 <= gamma_bits(1) + full_bits_max(9, 100_010.0) + 7, "{} bytes", p.len());
+        assert_eq!(rx.decode(2, 200_000, &p, &m).unwrap(), vec![(9, jumped)]);
+    }
+
     /// Appending one writer to another is writing its bits after.
     #[test]
     fn an_appended_writer_reads_back_in_order() {
