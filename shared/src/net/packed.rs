@@ -684,35 +684,44 @@ mod tests {
         assert_eq!(full_bits_max(511, 2_048.0), 110);
     }
 
-    /// Ships sent on alternate ticks (as interest management sends them) with every other ack
-    /// lost: a ship's baseline can only come from an ack's mask, and it does. Every snapshot
-    /// decodes, and after the start no ship is sent whole again.
+    /// Ships sent one tick in four (as interest management sends them), only every fourth
+    /// tick's ack arriving and some snapshots lost: a ship's baseline can only come from an
+    /// ack's mask (up to three ticks back), and never from a tick that was lost. Every
+    /// snapshot that arrives decodes, no ship is sent whole after the start, and a forged ack
+    /// is counted and changes nothing.
     #[test]
     fn baselines_come_from_the_acks_mask() {
         let m = model();
-        let mut fleet = Fleet::new(60);
+        let mut fleet = Fleet::new(80);
         let (mut tx, mut rx) = (Sender::new(), Receiver::new());
         let mut full_after_start = 0;
-        for tick in 1..=80u64 {
+        for tick in 1..=120u64 {
             let all = fleet.step(&m);
-            // Odd ids on odd ticks, even ids on even ticks.
-            let ships: Vec<(u32, SailCode)> = all.into_iter().filter(|s| u64::from(s.0 % 2) == tick % 2).collect();
+            // Ships of id class g (id mod 4) on ticks of class g.
+            let ships: Vec<(u32, SailCode)> = all.into_iter().filter(|s| u64::from(s.0 % 4) == tick % 4).collect();
             let t_us = tick as i64 * 100_000;
             let before = tx.counts.full;
             let packet = tx.encode(tick, t_us, &ships, &m);
-            if tick > 4 {
+            if tick > 8 {
                 full_after_start += tx.counts.full - before;
+            }
+            if tick % 12 == 7 {
+                continue; // lost: its states must never become baselines
             }
             let got = rx.decode(tick, t_us, &packet, &m).unwrap_or_else(|e| panic!("tick {tick}: {e}"));
             assert!(got == ships, "tick {tick}: decoded something else");
-            if tick % 2 == 0 {
-                // Only even ticks' acks arrive: the odd ships' ticks are in their masks.
+            if tick % 4 == 0 {
                 tx.ack(rx.ack().unwrap());
             }
         }
         assert_eq!(full_after_start, 0, "ships sent whole after the start: {:?}", tx.counts);
-        assert!(tx.counts.delta >= 60 * 36, "{:?}", tx.counts);
-        assert_eq!(tx.counts.acks, 80, "each acked tick taken once: {:?}", tx.counts);
+        assert!(tx.counts.delta >= 1_800, "{:?}", tx.counts);
+        assert_eq!(tx.counts.acks, 120 - 10, "each decoded tick taken once: {:?}", tx.counts);
+        assert_eq!(tx.counts.acks_unknown, 0, "{:?}", tx.counts);
+        let before = tx.counts;
+        tx.ack(Ack { newest: 1_000_000, mask: 0 });
+        assert_eq!(tx.counts.acks_unknown, 1, "a forged ack is counted: {:?}", tx.counts);
+        assert_eq!(tx.counts.acks, before.acks);
     }
 
     /// A ship whose state is far from its prediction (it jumped 100 km and turned about: a
