@@ -375,9 +375,7 @@ fn headless(cli: HeadlessArgs) -> anyhow::Result<()> {
         pose_log: cli.pose_log,
         script,
     };
-    // Two threads: the network driver stamps each datagram as it arrives while the session
-    // loop poses the ships of the last snapshot on its own sea.
-    let rt = tokio::runtime::Builder::new_multi_thread().worker_threads(2).enable_all().build()?;
+    let rt = tokio::runtime::Builder::new_current_thread().enable_all().build()?;
     let summary = rt.block_on(headless::run(opts))?;
     print_summary(&summary, cli.json)
 }

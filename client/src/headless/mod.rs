@@ -65,8 +65,9 @@ pub async fn run(opts: Options) -> anyhow::Result<serde_json::Value> {
         None => None,
     };
     let pose_log = opts.pose_log.as_deref().map(swell_server::pose_log::PoseLog::create).transpose()?;
-    let endpoint = net::client_endpoint()?;
-    let mut link = net::Link::spawn(endpoint.clone(), clock);
+    // The network driver on a thread of its own: it stamps each datagram as it arrives (the
+    // clock samples' receive times) while this loop poses the ships on its own sea.
+    let mut link = net::Link::spawn_thread(clock)?;
     let target = Target { addr: opts.connect.to_string(), cert_der, resume_token: opts.resume };
     let config = Config {
         target,
@@ -125,7 +126,6 @@ pub async fn run(opts: Options) -> anyhow::Result<serde_json::Value> {
         wait(&mut session, &mut link, clock, deadline).await?;
     };
     link.finish().await;
-    endpoint.wait_idle().await;
     match end {
         End::Rejected { reason } => anyhow::bail!("rejected by the server: {reason}"),
         End::Failed { reason } => anyhow::bail!(reason),
