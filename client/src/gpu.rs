@@ -141,8 +141,7 @@ impl std::fmt::Debug for GpuSea {
 impl GpuSea {
     /// Uploads every band's `h0` and frequencies (the same `h0` the CPU draws).
     pub fn new(gpu: Gpu, world: &WorldParams) -> anyhow::Result<GpuSea> {
-        let all: Vec<BandChoice> = world.layout()?.iter().map(|s| BandChoice { index: s.index, n: s.n }).collect();
-        GpuSea::with_bands(gpu, world, &all, true)
+        GpuSea::with_bands(gpu, world, &world.all_bands()?, true)
     }
 
     /// Uploads the chosen bands at their sizes (a plan's; see

@@ -1,7 +1,7 @@
 //! The server's simulation: the sea and the ships it owns, advanced one tick at a time.
 
 use rayon::prelude::*;
-use swell_shared::buoyancy::{Ship, ShipClass, ShipInput, Wind};
+use swell_shared::buoyancy::{SailParams, Ship, ShipClass, ShipInput, SpringParams, Wind};
 use swell_shared::net::protocol::{ShipState, Snapshot};
 use swell_shared::planner::{self, Role, RolePlan};
 use swell_shared::scene::Scene;
@@ -151,6 +151,13 @@ impl Simulation {
     /// The world's parameters.
     pub fn world(&self) -> &swell_shared::WorldParams {
         self.sea.world()
+    }
+
+    /// How every ship of this world sails and springs: the defaults (`Ship::new`; store and
+    /// transfer records carry them). What a Welcome tells a client and what packed
+    /// snapshots predict with.
+    pub fn ship_params(&self) -> (SailParams, SpringParams) {
+        (SailParams::default(), SpringParams::default())
     }
 
     /// The wind ships sail in.

@@ -36,6 +36,12 @@ impl WorldParams {
         self.bands.layout()
     }
 
+    /// Every band of [`WorldParams::layout`] at its scene size, as a band choice (what a
+    /// Welcome's empty `sea_bands` stands for).
+    pub fn all_bands(&self) -> Result<Vec<crate::sea::BandChoice>, BandError> {
+        Ok(self.layout()?.iter().map(|s| crate::sea::BandChoice { index: s.index, n: s.n }).collect())
+    }
+
     /// The summed directional wavenumber spectrum `S(kx, ky)`, m^4.
     pub fn s_k(&self, kx: f64, ky: f64) -> f64 {
         let d = self.depth();

@@ -503,7 +503,9 @@ impl Session {
                 if let Some(own) = self.own_ship.and_then(|id| decoded.iter().find(|d| d.0 == id)) {
                     self.prediction.on_state(s.server_time_us, own.1);
                 }
-                let wire_bytes = codec::encode(&ServerMessage::Snapshot(s.clone())).map_or(0, |b| b.len());
+                let message = ServerMessage::Snapshot(s);
+                let wire_bytes = codec::encode(&message).map_or(0, |b| b.len());
+                let ServerMessage::Snapshot(s) = message else { unreachable!("built above") };
                 let newest = self.ships.is_newest(s.server_time_us);
                 let mut posed = if newest || self.replicas.flat() {
                     let posed = self.replicas.pose(s.tick, s.server_time_us, &decoded);

@@ -148,10 +148,7 @@ impl Replicas {
         if sea.is_none() {
             // The server's field set: every height a plane fit reads, in half the transforms.
             let built = if bands.is_empty() {
-                world
-                    .layout()
-                    .map(|specs| specs.iter().map(|s| BandChoice { index: s.index, n: s.n }).collect::<Vec<_>>())
-                    .and_then(|all| SeaState::with_fields(world.clone(), &all, FieldSet::Displacement))
+                world.all_bands().and_then(|all| SeaState::with_fields(world.clone(), &all, FieldSet::Displacement))
             } else {
                 SeaState::with_fields(world.clone(), bands, FieldSet::Displacement)
             };

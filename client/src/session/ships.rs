@@ -3,10 +3,11 @@
 //!
 //! Snapshots are ordered by world time, which every server of a grid shares (tick numbers
 //! are per server). A snapshot newer than every one before is the *newest*; an older one
-//! that was not seen yet is *late* (a datagram overtaken on the way) and still fills its
-//! gap in the buffer; the same world time twice is a duplicate and is dropped.
+//! that was not seen yet is *late* (a datagram overtaken on the way): it is counted, and its
+//! states serve the receiver as baselines, but it is not buffered, since the ships were posed
+//! past it already; the same world time twice is a duplicate and is dropped.
 
-use std::collections::{HashMap, VecDeque};
+use std::collections::HashMap;
 
 use swell_shared::net::interp::InterpBuffer;
 use swell_shared::net::protocol::{ShipState, Snapshot, Welcome};
@@ -35,7 +36,7 @@ const MAX_HULLS: usize = 1 << 16;
 pub(super) enum Placed {
     /// Newer than every snapshot before.
     Newest,
-    /// Older than the newest, not seen before: inserted in its place.
+    /// Older than the newest, not seen before: counted, not buffered.
     Late,
     /// A world time already buffered, or older than everything in a full buffer.
     Dropped,
@@ -50,12 +51,7 @@ pub(super) struct Ships {
     hulls: HashMap<u32, Hull>,
     classes: HashMap<String, Hull>,
     tick_us: Option<i64>,
-    /// The times of the newest snapshots buffered (a late snapshot at one is a duplicate).
-    seen: VecDeque<i64>,
 }
-
-/// Snapshot times remembered for duplicates.
-const SEEN_TIMES: usize = 64;
 
 impl Ships {
     /// Takes a Welcome's classes and ships. The first one sizes the buffer to the server's
@@ -104,19 +100,15 @@ impl Ships {
 
     /// Buffers `s` (posed, its ships in id order) if it is the newest; a late one (`newest`
     /// false: its time is past what the replicas were posed at) only counts, unless its
-    /// time is one already seen.
+    /// time is one the buffer holds.
     pub(super) fn push(&mut self, s: &mut Snapshot, newest: bool) -> Placed {
         let Some(buffer) = self.buffer.as_mut() else { return Placed::Dropped };
         s.ships.sort_by_key(|x| x.id);
         if !newest {
-            return if self.seen.contains(&s.server_time_us) { Placed::Dropped } else { Placed::Late };
+            return if buffer.holds(s.server_time_us) { Placed::Dropped } else { Placed::Late };
         }
         if !buffer.push(s.clone()) {
             return Placed::Dropped;
-        }
-        self.seen.push_back(s.server_time_us);
-        if self.seen.len() > SEEN_TIMES {
-            self.seen.pop_front();
         }
         self.newest_us = Some(s.server_time_us);
         self.ids.clear();

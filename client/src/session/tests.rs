@@ -841,6 +841,15 @@ fn ships_are_posed_on_the_clients_own_sea_and_sail_on_between_updates() {
     assert_eq!(s.ships.iter().map(|x| x.id).collect::<Vec<_>>(), [1]);
 }
 
+/// The acks of the inputs the session sent since the last look.
+fn input_acks(p: &mut Pair) -> Vec<Option<swell_shared::net::packed::Ack>> {
+    let inputs = p.take_outputs().into_iter().filter_map(|o| match o {
+        Output::Datagram { message: ClientMessage::Input(i), .. } => Some(i.ack),
+        _ => None,
+    });
+    inputs.collect()
+}
+
 /// Each decoded snapshot's ack goes out in an input at once, but not more often than
 /// `ACK_PERIOD_US`.
 #[test]
@@ -849,24 +858,10 @@ fn acks_ride_in_inputs() {
     let c = ConnId(0);
     p.s.handle(p.now, datagram(c, ServerMessage::Snapshot(snapshot(1)), p.now));
     p.s.handle(p.now, datagram(c, ServerMessage::Snapshot(snapshot(2)), p.now));
-    let acks: Vec<_> = p
-        .take_outputs()
-        .into_iter()
-        .filter_map(|o| match o {
-            Output::Datagram { message: ClientMessage::Input(i), .. } => Some(i.ack),
-            _ => None,
-        })
-        .collect();
+    let acks = input_acks(&mut p);
     assert_eq!(acks, [Some(swell_shared::net::packed::Ack { newest: 1, mask: 0 })], "one ack within the period");
     p.now = p.now.saturating_add_us(ACK_PERIOD_US);
     p.s.handle(p.now, datagram(c, ServerMessage::Snapshot(snapshot(3)), p.now));
-    let acks: Vec<_> = p
-        .take_outputs()
-        .into_iter()
-        .filter_map(|o| match o {
-            Output::Datagram { message: ClientMessage::Input(i), .. } => Some(i.ack),
-            _ => None,
-        })
-        .collect();
+    let acks = input_acks(&mut p);
     assert_eq!(acks, [Some(swell_shared::net::packed::Ack { newest: 3, mask: 0b11 })]);
 }

@@ -257,9 +257,8 @@ impl Server {
             resume_token: token,
             server_time_us: self.sim.time().as_micros(),
             ship_classes: classes,
-            // Every ship sails and springs with the defaults (`Ship::new`; records carry them).
-            sailing: swell_shared::buoyancy::SailParams::default(),
-            spring: swell_shared::buoyancy::SpringParams::default(),
+            sailing: self.sim.ship_params().0,
+            spring: self.sim.ship_params().1,
             ships,
             world_edits: self.config.allow_world_edits,
             sea_bands: self.sim.sea_bands(),

@@ -54,7 +54,7 @@ impl Server {
         let w = self.sim.wind();
         let wind = [w.speed as f32, w.dir as f32];
         let model = Model {
-            params: swell_shared::buoyancy::SailParams::default(),
+            params: self.sim.ship_params().0,
             wind: swell_shared::buoyancy::Wind { speed: f64::from(wind[0]), dir: f64::from(wind[1]) },
         };
         let r = self.config.replication;

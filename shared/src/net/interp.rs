@@ -28,6 +28,11 @@ impl InterpBuffer {
         Self { tick_us: tick_us.max(1), snapshots: VecDeque::new() }
     }
 
+    /// Whether a snapshot at world time `t_us` is buffered.
+    pub fn holds(&self, t_us: i64) -> bool {
+        self.snapshots.iter().any(|s| s.server_time_us == t_us)
+    }
+
     /// Number of buffered snapshots.
     pub fn len(&self) -> usize {
         self.snapshots.len()
