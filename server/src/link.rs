@@ -10,7 +10,7 @@
 //! the secret cannot produce either tag, and a man in the middle (who would have to run two
 //! TLS sessions with different keying material) cannot relay them, so the link's TLS
 //! certificate itself is not checked (cells make a fresh self-signed one at each start). A
-//! game client cannot pose as a neighbour: its ALPN (`swell/1`) fails the handshake, and
+//! game client cannot pose as a neighbour: its ALPN (the game's `protocol::ALPN`) fails the handshake, and
 //! without the secret it fails the tag. Both sides also compare a digest of the world
 //! parameters, so cells of different worlds never trade ships.
 //!

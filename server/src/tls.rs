@@ -4,7 +4,7 @@
 //! `127.0.0.1`, writes it (DER) to a file and prints the file's path and the certificate's
 //! SHA-256 fingerprint. A client trusts exactly that certificate by `--cert FILE`: it is the
 //! only root of the client's store, and verification is never switched off. ALPN carries the
-//! protocol version (`swell/3`), so mismatched versions fail the handshake cleanly.
+//! protocol version (`protocol::ALPN`, `swell/N`), so mismatched versions fail the handshake cleanly.
 
 use std::sync::Arc;
 
