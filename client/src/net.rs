@@ -406,7 +406,6 @@ mod tests {
             ship_classes: Vec::new(),
             sailing: swell_shared::buoyancy::SailParams::default(),
             spring: swell_shared::buoyancy::SpringParams::default(),
-            ships: Vec::new(),
             world_edits: false,
         }
     }

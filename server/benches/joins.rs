@@ -1,9 +1,9 @@
 //! What a flood of joins costs the tick (issue #14's ghost test, without the network): the
 //! 400-ship fleet's tick through the sans-IO core, calm, and with 25 connections that say
 //! Hello and 25 that vanish every tick (the ghost attack's rate: 2,000 cycles in 8 s). Each
-//! join is a Welcome, a ship placed and posed, and a first snapshot with the classes of every
-//! ship in view; each drop a ship removed and told to every client. Criterion's time is one
-//! tick (100 ms of world time).
+//! join is a Welcome, a ship placed and posed, and a first snapshot preceded by the classes
+//! of the ships in it; each drop a ship removed and told to the clients that saw it.
+//! Criterion's time is one tick (100 ms of world time). The same on the open ocean, the CI ghost test's world.
 
 use std::net::{IpAddr, Ipv4Addr, SocketAddr};
 
@@ -16,8 +16,9 @@ use swell_shared::WorldTime;
 
 const TICK_US: i64 = 100_000;
 
-fn core() -> (Server, WorldTime) {
-    let scene = scene::load(concat!(env!("CARGO_MANIFEST_DIR"), "/../scenes/fleet.toml")).expect("the fleet");
+fn core(name: &str) -> (Server, WorldTime) {
+    let path = format!("{}/../scenes/{name}.toml", env!("CARGO_MANIFEST_DIR"));
+    let scene = scene::load(&path).expect("a shipped scene");
     let now = WorldTime::from_micros(1_000_000_000);
     let sim = Simulation::new(&scene, now).expect("a world");
     let limits = Limits {
@@ -51,35 +52,42 @@ fn tick(core: &mut Server, now: &mut WorldTime) {
 }
 
 fn joins(c: &mut Criterion) {
-    let mut g = c.benchmark_group("fleet_tick");
-    g.sample_size(20);
-    let (mut calm, mut now) = core();
-    for _ in 0..5 {
-        tick(&mut calm, &mut now);
-    }
-    g.bench_function("calm", |b| b.iter(|| tick(&mut calm, &mut now)));
+    // The fleet (400 ships on rayon's pool) and the open ocean (2 ships: the CI ghost test's
+    // world, whose tick is mostly the sea).
+    for (scene, group) in [("fleet", "fleet_tick"), ("open_ocean", "open_ocean_tick")] {
+        let mut g = c.benchmark_group(group);
+        g.sample_size(20);
+        let (mut calm, mut now) = core(scene);
+        for _ in 0..5 {
+            tick(&mut calm, &mut now);
+        }
+        g.bench_function("calm", |b| b.iter(|| tick(&mut calm, &mut now)));
 
-    let (mut flood, mut now) = core();
-    let (mut live, mut n): (Vec<ClientId>, u32) = (Vec::new(), 0);
-    g.bench_function("25_joins_25_drops", |b| {
-        b.iter(|| {
-            for client in live.drain(..) {
-                flood.handle(now, Input::Disconnected { client });
-            }
-            for _ in 0..25 {
-                n += 1;
-                let remote = SocketAddr::new(IpAddr::V4(Ipv4Addr::from(0x0a00_0000 + n)), 40_000);
-                let Admission::Accept(client) = flood.admit(now, remote, true) else { panic!("refused") };
-                flood.handle(now, Input::Connected { client, remote, max_datagram: 1_200 });
-                let hello =
-                    ClientHello { protocol_version: PROTOCOL_VERSION, client_name: "ghost".into(), resume_token: None };
-                flood.handle(now, Input::Request { client, message: ClientMessage::Hello(hello) });
-                live.push(client);
-            }
-            tick(&mut flood, &mut now);
-        })
-    });
-    g.finish();
+        let (mut flood, mut now) = core(scene);
+        let (mut live, mut n): (Vec<ClientId>, u32) = (Vec::new(), 0);
+        g.bench_function("25_joins_25_drops", |b| {
+            b.iter(|| {
+                for client in live.drain(..) {
+                    flood.handle(now, Input::Disconnected { client });
+                }
+                for _ in 0..25 {
+                    n += 1;
+                    let remote = SocketAddr::new(IpAddr::V4(Ipv4Addr::from(0x0a00_0000 + n)), 40_000);
+                    let Admission::Accept(client) = flood.admit(now, remote, true) else { panic!("refused") };
+                    flood.handle(now, Input::Connected { client, remote, max_datagram: 1_200 });
+                    let hello = ClientHello {
+                        protocol_version: PROTOCOL_VERSION,
+                        client_name: "ghost".into(),
+                        resume_token: None,
+                    };
+                    flood.handle(now, Input::Request { client, message: ClientMessage::Hello(hello) });
+                    live.push(client);
+                }
+                tick(&mut flood, &mut now);
+            })
+        });
+        g.finish();
+    }
 }
 
 criterion_group!(benches, joins);

@@ -195,10 +195,11 @@ impl Driver {
                 },
                 _ = sleep_until(wake) => {
                     let ticks = self.core.timing().ticks;
-                    let t0 = std::time::Instant::now();
+                    let (t0, cpu0) = (std::time::Instant::now(), status::thread_cpu_ms());
                     self.core.handle(self.clock.now(), Input::Timeout);
                     if self.core.timing().ticks > ticks {
-                        window.add(t0.elapsed().as_secs_f64() * 1e3, self.core.timing().last_late_us);
+                        let (ms, cpu_ms) = (t0.elapsed().as_secs_f64() * 1e3, status::thread_cpu_ms() - cpu0);
+                        window.add(ms, cpu_ms, self.core.timing().last_late_us);
                         self.health.ticked();
                         self.log_poses();
                     }

@@ -79,6 +79,8 @@ pub struct Simulation {
     full: bool,
     ships: Vec<ShipEntity>,
     classes: Vec<ShipClass>,
+    /// [`Self::all_classes`], kept as ships arrive (a Welcome names them for every join).
+    all_classes: Vec<ShipClass>,
     wind: Wind,
     time: WorldTime,
     tick: u64,
@@ -171,20 +173,20 @@ impl Simulation {
     }
 
     /// Every class a ship of this world can be: the scene's, the players' default when the
-    /// scene has none, and any other class of a ship now in the world (one handed over by
-    /// a neighbour), each once, by name. What a Welcome tells a client, so it can pose
+    /// scene has none, and any other class of a ship that has been in the world (one handed
+    /// over by a neighbour), each once, by name. What a Welcome tells a client, so it can pose
     /// every ship it will see.
-    pub fn all_classes(&self) -> Vec<ShipClass> {
-        let mut out = self.classes.clone();
-        if out.is_empty() {
-            out.push(default_class());
+    pub fn all_classes(&self) -> &[ShipClass] {
+        &self.all_classes
+    }
+
+    /// Adds `class` to [`Self::all_classes`] if no class of its name is there. A class stays
+    /// when its last ship leaves: a Welcome that names one class more costs nothing, and
+    /// classes never change.
+    fn know_class(&mut self, class: &ShipClass) {
+        if !self.all_classes.iter().any(|c| c.name == class.name) {
+            self.all_classes.push(class.clone());
         }
-        for e in &self.ships {
-            if !out.iter().any(|c| c.name == e.ship.class.name) {
-                out.push(e.ship.class.clone());
-            }
-        }
-        out
     }
 
     /// The world of a validated scene at world time `start`, on the planner's bands, without
@@ -213,6 +215,7 @@ impl Simulation {
             full: false,
             ships: Vec::new(),
             classes: scene.ship_classes.clone(),
+            all_classes: if scene.ship_classes.is_empty() { vec![default_class()] } else { scene.ship_classes.clone() },
             wind,
             time: start,
             tick: 0,
@@ -239,6 +242,7 @@ impl Simulation {
         if self.ships.iter().any(|s| s.id == entity.id) {
             anyhow::bail!("ship {} is already here", entity.id);
         }
+        self.know_class(&entity.ship.class);
         self.ships.push(entity);
         Ok(())
     }
@@ -264,6 +268,7 @@ impl Simulation {
             anyhow::bail!("ship {id} is already here");
         }
         let ship = Ship::new(class, x, y, heading)?;
+        self.know_class(&ship.class);
         let time_us = self.time.as_micros();
         self.ships.push(ShipEntity { id, ship, input: ShipInput::default(), sea_height_m: 0.0, time_us });
         Ok(())

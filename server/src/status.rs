@@ -8,6 +8,9 @@ use crate::core::Server;
 pub struct TickStats {
     count: u32,
     sum_ms: f64,
+    /// The ticking thread's CPU time over the same ticks (rayon's pool not counted): what
+    /// the tick computed, apart from the time it waited for a core.
+    cpu_sum_ms: f64,
     max_ms: f64,
     late_max_us: i64,
     /// Ticks run and skipped, and the latest lateness, at the start of the window.
@@ -20,11 +23,13 @@ impl TickStats {
         TickStats { core_at_start: core.timing(), ..TickStats::default() }
     }
 
-    /// One tick took `ms` and started `late_us` after its world time.
-    pub fn add(&mut self, ms: f64, late_us: i64) {
+    /// One tick took `ms` of wall time and `cpu_ms` of its thread's CPU time, and started
+    /// `late_us` after its world time.
+    pub fn add(&mut self, ms: f64, cpu_ms: f64, late_us: i64) {
         self.late_max_us = self.late_max_us.max(late_us);
         self.count += 1;
         self.sum_ms += ms;
+        self.cpu_sum_ms += cpu_ms;
         self.max_ms = self.max_ms.max(ms);
     }
 }
@@ -36,6 +41,7 @@ pub type CommitMs = (f64, f64);
 pub fn report(core: &Server, w: &TickStats, commit_ms: Option<CommitMs>, json: bool) {
     let sim = core.sim();
     let mean = if w.count > 0 { w.sum_ms / w.count as f64 } else { 0.0 };
+    let cpu_mean = if w.count > 0 { w.cpu_sum_ms / w.count as f64 } else { 0.0 };
     let timing = core.timing();
     let skipped = timing.skipped - w.core_at_start.skipped;
     let late_ms = w.late_max_us as f64 / 1e3;
@@ -55,7 +61,7 @@ pub fn report(core: &Server, w: &TickStats, commit_ms: Option<CommitMs>, json: b
             "{}",
             serde_json::json!({
                 "tick": sim.tick_number(), "world_time_us": sim.time().as_micros(), "tick_mean_ms": mean,
-                "tick_max_ms": w.max_ms, "tick_late_ms": late_ms, "ticks_skipped": skipped,
+                "tick_cpu_mean_ms": cpu_mean, "tick_max_ms": w.max_ms, "tick_late_ms": late_ms, "ticks_skipped": skipped,
                 "clients": core.client_count(), "counters": sim.counters(), "requests": core.request_counts(),
                 "ships": ships,
                 "grid": core.cell_id().map(|c| serde_json::json!({
@@ -70,6 +76,7 @@ pub fn report(core: &Server, w: &TickStats, commit_ms: Option<CommitMs>, json: b
             t_s = sim.time().as_secs_f64(),
             ticks = w.count,
             mean_ms = format!("{mean:.2}"),
+            cpu_mean_ms = format!("{cpu_mean:.2}"),
             max_ms = format!("{:.2}", w.max_ms),
             late_ms = format!("{late_ms:.2}"),
             skipped,
@@ -78,4 +85,10 @@ pub fn report(core: &Server, w: &TickStats, commit_ms: Option<CommitMs>, json: b
             "tick"
         );
     }
+}
+
+/// The calling thread's CPU time, ms.
+pub fn thread_cpu_ms() -> f64 {
+    let t = rustix::time::clock_gettime(rustix::time::ClockId::ThreadCPUTime);
+    t.tv_sec as f64 * 1e3 + t.tv_nsec as f64 * 1e-6
 }

@@ -6,7 +6,7 @@
 use std::net::{IpAddr, Ipv4Addr, SocketAddr};
 
 use swell_server::core::limits::{ABUSE_LIMIT, SHOT_RATE};
-use swell_server::core::players::{MAX_KEPT_PER_ADDRESS, MIN_PLAY_US, WELCOME_SHIPS};
+use swell_server::core::players::{MAX_KEPT_PER_ADDRESS, MIN_PLAY_US};
 use swell_server::core::{Admission, ClientId, Config, Input, Limits, Output, Replication, Server};
 use swell_server::sim::Simulation;
 use swell_shared::net::codec;
@@ -392,37 +392,41 @@ fn a_connection_that_never_says_hello_is_closed() {
 
 #[test]
 fn the_welcome_stays_small_in_a_world_of_five_thousand_ships() {
-    let mut text = small_sea(include_str!("../../scenes/calm_lake.toml"));
-    text.push_str("\n[[ship_classes]]\nname = \"dinghy\"\nlength_m = 6.0\nbeam_m = 2.0\ndraft_m = 0.5\nmass_kg = 800.0\nblock_coefficient = 0.4\nlayout = { kind = \"grid\", along = 2, across = 2 }\n");
-    for k in 0..5000 {
-        let (x, y) = ((k % 100) as f64 * 40.0, (k / 100) as f64 * 40.0);
-        text.push_str(&format!(
-            "\n[[ships]]\nclass = \"dinghy\"\nx_m = {x}\ny_m = {y}\nheading_rad = 0.0\nhelm = 0.0\nsail = 0.0\n"
-        ));
-    }
-    let scene = scene::parse(&text, "many").unwrap_or_else(|e| panic!("{e}"));
-    let mut rig = Rig::new(&scene, OnDisconnect::Remove, Limits::default());
-    assert_eq!(rig.ships(), 5000);
-    let c = rig.connect();
-    rig.hello(c, None);
-    rig.tick();
-    let w = rig
-        .out
-        .iter()
-        .find_map(|o| match o {
-            Output::Send { client, message: m @ ServerMessage::Welcome(w) } if *client == c => {
-                Some((m.clone(), w.ships.len()))
-            }
-            _ => None,
-        })
-        .expect("welcomed in a world of 5000 ships");
-    assert_eq!(w.1, WELCOME_SHIPS);
-    let bytes = codec::encode(&w.0).unwrap();
-    assert!(bytes.len() < 16 * 1024, "a Welcome of {} bytes", bytes.len());
+    // The same world with one ship and with 5,000: the Welcome names nothing per ship.
+    let world = |ships: usize| {
+        let mut text = small_sea(include_str!("../../scenes/calm_lake.toml"));
+        text.push_str("\n[[ship_classes]]\nname = \"dinghy\"\nlength_m = 6.0\nbeam_m = 2.0\ndraft_m = 0.5\nmass_kg = 800.0\nblock_coefficient = 0.4\nlayout = { kind = \"grid\", along = 2, across = 2 }\n");
+        for k in 0..ships {
+            let (x, y) = ((k % 100) as f64 * 40.0, (k / 100) as f64 * 40.0);
+            text.push_str(&format!(
+                "\n[[ships]]\nclass = \"dinghy\"\nx_m = {x}\ny_m = {y}\nheading_rad = 0.0\nhelm = 0.0\nsail = 0.0\n"
+            ));
+        }
+        let scene = scene::parse(&text, "many").unwrap_or_else(|e| panic!("{e}"));
+        let mut rig = Rig::new(&scene, OnDisconnect::Remove, Limits::default());
+        assert_eq!(rig.ships(), ships);
+        let c = rig.connect();
+        rig.hello(c, None);
+        rig.tick();
+        let w = rig
+            .out
+            .iter()
+            .find_map(|o| match o {
+                Output::Send { client, message: m @ ServerMessage::Welcome(_) } if *client == c => Some(m.clone()),
+                _ => None,
+            })
+            .expect("welcomed");
+        (rig, c, codec::encode(&w).unwrap().len())
+    };
+    let (_, _, one) = world(1);
+    let (mut rig, c, many) = world(5000);
+    assert!(many < 16 * 1024, "a Welcome of {many} bytes");
+    // The ship ids and tokens are varints: a few bytes apart at most.
+    assert!(many.abs_diff(one) <= 8, "a Welcome of {many} bytes with 5,000 ships, {one} with one");
 
-    // Ships beyond the Welcome's are told before the first snapshot that carries them: in
-    // the order of the outputs, every ship of every snapshot has had its class (5,000 ships
-    // 40 m apart: thousands in a 2 km view, and the budget brings new ones every tick).
+    // Every ship is told before the first snapshot that carries it: in the order of the
+    // outputs, every ship of every snapshot has had its class (5,000 ships 40 m apart:
+    // thousands in a 2 km view, and the budget brings new ones every tick).
     let mut told = std::collections::HashSet::new();
     let (mut seen, mut snapshots, mut late) = (std::collections::HashSet::new(), 0, Vec::new());
     let mut rx = swell_shared::net::packed::Receiver::new();
@@ -430,9 +434,6 @@ fn the_welcome_stays_small_in_a_world_of_five_thousand_ships() {
         rig.tick();
         for o in std::mem::take(&mut rig.out) {
             match o {
-                Output::Send { client, message: ServerMessage::Welcome(w) } if client == c => {
-                    told.extend(w.ships.iter().map(|s| s.id));
-                }
                 Output::Send { client, message: ServerMessage::Event(Event::ShipClasses { ships }) } if client == c => {
                     assert!(ships.iter().all(|s| s.class == "dinghy"), "a class not the ship's: {ships:?}");
                     assert!(ships.iter().all(|s| !told.contains(&s.id)), "a class told twice");
@@ -451,7 +452,7 @@ fn the_welcome_stays_small_in_a_world_of_five_thousand_ships() {
         }
     }
     assert!(snapshots >= 29, "{snapshots} snapshots");
-    assert!(seen.len() > 2 * WELCOME_SHIPS, "only {} ships seen: the test needs more than the Welcome's", seen.len());
+    assert!(seen.len() > 500, "only {} ships seen: the test needs many", seen.len());
     assert!(
         late.is_empty(),
         "{} ships in snapshots before their class, e.g. {:?}",

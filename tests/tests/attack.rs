@@ -115,10 +115,11 @@ fn ghosts(scene: &str) -> (f64, f64) {
     let server = server::start(&dir, scene, &[]);
     std::thread::sleep(Duration::from_secs(3));
     let scene_ships = ships(&server.last().expect("a status line"));
-    let tick_means = |from: usize, to: usize| -> Vec<f64> {
+    let field = |key: &str, from: usize, to: usize| -> Vec<f64> {
         let lines = server.lines();
-        lines[from.min(lines.len())..to.min(lines.len())].iter().filter_map(|l| l["tick_mean_ms"].as_f64()).collect()
+        lines[from.min(lines.len())..to.min(lines.len())].iter().filter_map(|l| l[key].as_f64()).collect()
     };
+    let tick_means = |from: usize, to: usize| field("tick_mean_ms", from, to);
     // Calm: the windows before the attack (less the first, which holds the start) and those
     // after it; during: the windows wholly inside it (each line reports the second before it).
     let mut calm = tick_means(1, usize::MAX);
@@ -126,18 +127,23 @@ fn ghosts(scene: &str) -> (f64, f64) {
     let a = result(attacker(&server, "ghosts", &["--count", "2000", "--parallel", "8"]));
     let during_to = server.lines().len();
     let during = tick_means(during_from + 1, during_to);
+    let during_cpu = field("tick_cpu_mean_ms", during_from + 1, during_to);
     assert_eq!(f(&a, "cycles"), 2000.0, "{a}");
     // The rule: a session this short earns no grace, so its ship goes at the next tick.
     std::thread::sleep(Duration::from_millis(1500));
     let last = server.last().expect("a status line");
     let join = join_time_s(&server);
     std::thread::sleep(Duration::from_millis(1500));
+    let calm_cpu: Vec<f64> =
+        [field("tick_cpu_mean_ms", 1, during_from), field("tick_cpu_mean_ms", during_to + 2, usize::MAX)].concat();
     calm.extend(tick_means(during_to + 2, usize::MAX));
     let median = |mut v: Vec<f64>| {
         v.sort_by(f64::total_cmp);
         v[v.len() / 2]
     };
     println!("tick means calm {calm:.2?}, during {during:.2?}");
+    // The ticking thread's CPU time: what the tick computed, apart from waiting for a core.
+    println!("tick CPU means calm {calm_cpu:.2?}, during {during_cpu:.2?}");
     let (calm_ms, during_ms) = (median(calm), median(during));
     println!(
         "ghosts on {scene}: {a}\nships {} (scene {scene_ships}); join {join:.3} s; tick mean {calm_ms:.2} -> {during_ms:.2} ms",
@@ -160,12 +166,12 @@ fn ghosts_leave_the_world_as_it_was() {
 }
 
 /// The bound, 20% and no floor, on the 400-ship fleet, whose tick is real work (on
-/// rayon's pool) and on which the ghosts' own ships (8 at most at once) are noise. With the
-/// network's threads at nice 10 (`swell_server::priority`) the rise is smaller than without
-/// (median +37% against +52% in 5 alternating pairs), but on the loaded 2-core machine the tick
-/// mean rose 12-50% in 8 runs, 2 of them within 20% (REPORT.md "Attacks"): not yet a CI test.
+/// rayon's pool) and on which the ghosts' own ships are noise. With the network's threads at
+/// nice 10 (`swell_server::priority`) and protocol 5's cheaper joins the tick mean still rose
+/// 27-56% in 3 runs on the loaded 2-core machine, most in the flood's first windows (REPORT.md
+/// "Attacks"): not yet a CI test.
 #[test]
-#[ignore = "the tick mean rises 12-50% on a loaded 2-core machine; REPORT.md \"Attacks\""]
+#[ignore = "the tick mean rises 27-56% on a loaded 2-core machine; REPORT.md \"Attacks\""]
 fn ghosts_on_the_fleet_keep_the_tick_within_20_percent() {
     let _one = serial();
     let (calm_ms, during_ms) = ghosts("fleet");

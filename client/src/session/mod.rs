@@ -409,13 +409,6 @@ impl Session {
             E::Explosion { id, time_us, position, radius_m, energy_j } => {
                 self.emit(Event::Explosion(Explosion { id, time_us, position, radius_m, energy_j }));
             }
-            E::ShipSpawned { id, class } => {
-                if self.ships.spawned(id, &class) {
-                    self.replicas.class_told(id, &class);
-                } else {
-                    self.refuse(conn, "too many ships");
-                }
-            }
             E::ShipClasses { ships } => {
                 if !ships.iter().all(|s| self.ships.spawned(s.id, &s.class)) {
                     self.refuse(conn, "too many ships");

@@ -90,9 +90,6 @@ impl Replicas {
         for c in &w.ship_classes {
             self.classes.insert(c.name.clone(), c.class());
         }
-        for s in &w.ships {
-            self.class_of.insert(s.id, s.class.clone());
-        }
         (self.sailing, self.spring) = (w.sailing, w.spring);
         self.receiver = Receiver::new();
         if self.seas.last().is_none_or(|s| s.world != *world || s.bands != w.sea_bands) {

@@ -54,7 +54,8 @@ pub(super) struct Ships {
 }
 
 impl Ships {
-    /// Takes a Welcome's classes and ships. The first one sizes the buffer to the server's
+    /// Takes a Welcome's classes (each ship's class arrives as `ShipClasses` on the stream
+    /// before the first snapshot that carries it). The first one sizes the buffer to the server's
     /// tick; after a migration the buffer is kept (world time is one for the grid).
     pub(super) fn welcome(&mut self, w: &Welcome) {
         for c in &w.ship_classes {
@@ -66,9 +67,6 @@ impl Ships {
                 draft_m: class.equilibrium_draft() as f32,
             };
             self.classes.insert(c.name.clone(), hull);
-        }
-        for s in &w.ships {
-            self.spawned(s.id, &s.class);
         }
         let tick_us = (1e6 / w.server_tick_hz).round() as i64;
         self.tick_us.get_or_insert(tick_us);

@@ -54,7 +54,6 @@ fn welcome(ship: u32, token: u64, server_time_us: i64) -> Welcome {
         }],
         sailing: SailParams::default(),
         spring: SpringParams::default(),
-        ships: vec![ShipClassOf { id: ship, class: "sloop".into() }],
         world_edits: true,
     }
 }
@@ -140,13 +139,16 @@ impl Pair {
         p
     }
 
-    /// The connection opens and the server welcomes the session (ship 1, token 77).
+    /// The connection opens and the server welcomes the session (ship 1, token 77), then
+    /// names its ship's class, as a server does before its first snapshot.
     fn join(&mut self) {
         let p = self;
         p.take_outputs();
         p.s.handle(p.now, Input::Connected { conn: ConnId(0) });
         let st = p.server_time(p.now);
         p.s.handle(p.now, Input::Stream { conn: ConnId(0), message: ServerMessage::Welcome(welcome(1, 77, st)) });
+        let own = Wire::ShipClasses { ships: vec![ShipClassOf { id: 1, class: "sloop".into() }] };
+        p.s.handle(p.now, Input::Stream { conn: ConnId(0), message: ServerMessage::Event(own) });
         p.take_outputs();
         p.take_events();
     }
@@ -258,6 +260,10 @@ fn connects_says_hello_and_joins() {
     assert_eq!(s.phase, Phase::Joined);
     assert_eq!((s.own_ship(), s.resume_token(), s.world_version(), s.world_edits()), (Some(5), Some(99), 1, true));
     assert_eq!(s.world().unwrap().seed, 7);
+    // The Welcome names classes, not ships: a ship's class arrives before its first snapshot.
+    assert_eq!(s.hull(5), DEFAULT_HULL);
+    let own = Wire::ShipClasses { ships: vec![ShipClassOf { id: 5, class: "sloop".into() }] };
+    s.handle(now, Input::Stream { conn: ConnId(0), message: ServerMessage::Event(own) });
     assert_eq!(s.hull(5).length_m, 12.0);
     assert_eq!(s.hull(6), DEFAULT_HULL);
     // A ping and an input go out at once; before the first pong the Welcome's time is served.
@@ -552,7 +558,7 @@ fn server_events_reach_the_driver_and_the_world() {
     let mut p = Pair::joined();
     let c = ConnId(0);
     let stream = |e: Wire| Input::Stream { conn: c, message: ServerMessage::Event(e) };
-    p.s.handle(p.now, stream(Wire::ShipSpawned { id: 8, class: "sloop".into() }));
+    p.s.handle(p.now, stream(Wire::ShipClasses { ships: vec![ShipClassOf { id: 8, class: "sloop".into() }] }));
     assert_eq!(p.s.hull(8).beam_m, 4.0);
     p.s.handle(p.now, stream(Wire::ShipRemoved { id: 8 }));
     assert_eq!(p.s.hull(8), DEFAULT_HULL);
@@ -712,7 +718,9 @@ fn random_inputs_never_panic_and_the_event_queue_is_bounded() {
             ),
             2 => Input::Stream {
                 conn,
-                message: ServerMessage::Event(Wire::ShipSpawned { id: k as u32, class: "sloop".into() }),
+                message: ServerMessage::Event(Wire::ShipClasses {
+                    ships: vec![ShipClassOf { id: k as u32, class: "sloop".into() }],
+                }),
             },
             3 => Input::Stream {
                 conn,
@@ -794,7 +802,7 @@ fn ships_are_posed_on_the_clients_own_sea_and_sail_on_between_updates() {
     p.s = Session::new(Config { posing: Posing::Sea, ..config() }, T0);
     p.join();
     let c = ConnId(0);
-    let spawned = Wire::ShipSpawned { id: 2, class: "sloop".into() };
+    let spawned = Wire::ShipClasses { ships: vec![ShipClassOf { id: 2, class: "sloop".into() }] };
     p.s.handle(p.now, Input::Stream { conn: c, message: ServerMessage::Event(spawned) });
     let posed = |p: &mut Pair, k: u64, ships: &[(u32, f64)]| {
         p.s.handle(p.now, datagram(c, ServerMessage::Snapshot(packed(k, k as i64 * TICK_US, ships)), p.now));

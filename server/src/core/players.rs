@@ -16,9 +16,7 @@ use std::collections::BTreeMap;
 use std::net::IpAddr;
 
 use swell_shared::buoyancy::ShipInput;
-use swell_shared::net::protocol::{
-    ClientHello, Event, ServerMessage, ShipClassInfo, ShipClassOf, Welcome, PROTOCOL_VERSION,
-};
+use swell_shared::net::protocol::{ClientHello, ServerMessage, ShipClassInfo, Welcome, PROTOCOL_VERSION};
 use swell_shared::net::validate::check_version;
 use swell_shared::scene::OnDisconnect;
 use swell_shared::WorldTime;
@@ -32,9 +30,6 @@ use super::{Output, Server, ShipStatus, StoreOp, StoredShip};
 pub const MIN_PLAY_US: i64 = 5_000_000;
 /// Ships kept for players of one address, at most (the oldest goes first).
 pub const MAX_KEPT_PER_ADDRESS: usize = 16;
-/// Ships whose classes a Welcome names, at most: those nearest the player's (later ones
-/// arrive as `Event::ShipSpawned`).
-pub const WELCOME_SHIPS: usize = 256;
 
 /// Players' ships that nobody steers, with the address of the player who left and since when.
 pub(super) type Unsteered = BTreeMap<u32, (Option<IpAddr>, WorldTime)>;
@@ -119,7 +114,7 @@ impl Server {
         if let Some(held) = self.clients.log.allow("removed", self.sim.time()) {
             info!(ship, why, held_back = held, "ship removed");
         }
-        let out = self.clients.broadcast(&ServerMessage::Event(Event::ShipRemoved { id: ship }), None);
+        let out = self.clients.ship_left(ship, None);
         self.outputs.extend(out);
     }
 
@@ -180,18 +175,14 @@ impl Server {
             self.write(StoreOp::PutShip(Box::new(StoredShip { record, status: ShipStatus::Owned })));
         }
         let welcome = self.welcome(ship, token);
-        if let Some(s) = self.clients.sessions.get_mut(&client) {
-            s.classes_told = welcome.ships.iter().map(|c| c.id).collect();
+        // Rate limited like every line a client can cause: a flood of joins would otherwise
+        // format and write a line each inside the tick.
+        if let Some(held) = self.clients.log.allow("welcomed", t) {
+            info!(%client, ship, resumed = resumed.is_some(), name = %hello.client_name, held_back = held, "welcomed");
         }
-        info!(%client, ship, resumed = resumed.is_some(), name = %hello.client_name, "welcomed");
         self.outputs.push_back(Output::Send { client, message: ServerMessage::Welcome(welcome) });
-        if resumed.is_none() {
-            let class =
-                self.sim.ships().iter().find(|e| e.id == ship).map_or(String::new(), |e| e.ship.class.name.clone());
-            let out =
-                self.clients.broadcast(&ServerMessage::Event(Event::ShipSpawned { id: ship, class }), Some(client));
-            self.outputs.extend(out);
-        }
+        // Nobody is told of the new ship here: each client that sees it is told its class
+        // before the first snapshot that carries it (phase 5).
         // A resumed ship was played before: its grace does not start over.
         let since = if resumed.is_some() { WorldTime::from_micros(t.as_micros() - MIN_PLAY_US) } else { t };
         if let Some(s) = self.clients.sessions.get_mut(&client) {
@@ -231,22 +222,12 @@ impl Server {
         Some(id)
     }
 
-    /// The Welcome: the world, the classes, and the classes of the ships nearest the
-    /// player's (at most [`WELCOME_SHIPS`]), so its size does not grow with the world.
+    /// The Welcome: the world and its classes, nothing per ship, so neither its size nor its
+    /// cost grows with the world (a flood of joins costs the tick little). Which class each
+    /// ship is comes on the stream before the first snapshot that carries it
+    /// (`Event::ShipClasses`, phase 5).
     fn welcome(&self, ship: u32, token: u64) -> Welcome {
         let classes = self.sim.all_classes().iter().map(ShipClassInfo::from).collect();
-        let at = self.sim.ships().iter().find(|e| e.id == ship).map_or((0.0, 0.0), |e| (e.ship.sail.x, e.ship.sail.y));
-        let mut near: Vec<(f64, &crate::sim::ShipEntity)> = self
-            .sim
-            .ships()
-            .iter()
-            .map(|e| ((e.ship.sail.x - at.0).powi(2) + (e.ship.sail.y - at.1).powi(2), e))
-            .collect();
-        if near.len() > WELCOME_SHIPS {
-            near.select_nth_unstable_by(WELCOME_SHIPS, |a, b| a.0.total_cmp(&b.0));
-            near.truncate(WELCOME_SHIPS);
-        }
-        let ships = near.iter().map(|(_, e)| ShipClassOf { id: e.id, class: e.ship.class.name.clone() }).collect();
         Welcome {
             protocol_version: PROTOCOL_VERSION,
             server_tick_hz: 1e6 / self.config.tick_us.max(1) as f64,
@@ -259,7 +240,6 @@ impl Server {
             ship_classes: classes,
             sailing: self.sim.ship_params().0,
             spring: self.sim.ship_params().1,
-            ships,
             world_edits: self.config.allow_world_edits,
             sea_bands: self.sim.sea_bands(),
         }

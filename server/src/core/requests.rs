@@ -81,7 +81,7 @@ impl Server {
             radius_m: SHOT_SPLASH.0,
             energy_j: SHOT_SPLASH.1,
         });
-        let out = self.clients.broadcast(&ev, None);
+        let out = self.clients.broadcast(&ev);
         self.outputs.extend(out);
     }
 
@@ -112,7 +112,7 @@ impl Server {
             world_toml,
             sea_bands: self.sim.sea_bands(),
         });
-        let out = self.clients.broadcast(&ev, None);
+        let out = self.clients.broadcast(&ev);
         self.outputs.extend(out);
     }
 }

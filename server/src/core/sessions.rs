@@ -61,8 +61,8 @@ pub(super) struct Session {
     blocked_since: Option<WorldTime>,
     /// What it was sent of the ships in its view.
     pub interest: Interest,
-    /// The ships whose classes it was told (in its Welcome, a `ShipSpawned` or a
-    /// `ShipClasses`); a ship that leaves the world leaves the set.
+    /// The ships whose classes it was told (in a `ShipClasses` before the first snapshot
+    /// that carried each); a ship that leaves the world leaves the set.
     pub classes_told: HashSet<u32>,
     /// Its packed snapshots' baselines and history.
     pub packed: packed::Sender,
@@ -407,29 +407,31 @@ impl Clients {
         self.playing().find(|(_, s)| *s == ship).map(|(c, _)| c)
     }
 
-    /// `message` to every welcomed client except `except`.
-    ///
-    /// A `ShipSpawned` counts as telling each recipient the ship's class; a `ShipRemoved`
-    /// takes the ship out of every connection's classes told.
-    pub fn broadcast(&mut self, message: &ServerMessage, except: Option<ClientId>) -> Vec<Output> {
-        let (spawned, removed) = match message {
-            ServerMessage::Event(Event::ShipSpawned { id, .. }) => (Some(*id), None),
-            ServerMessage::Event(Event::ShipRemoved { id }) => (None, Some(*id)),
-            _ => (None, None),
-        };
+    /// `message` to every welcomed client.
+    pub fn broadcast(&mut self, message: &ServerMessage) -> Vec<Output> {
+        let mut out = Vec::new();
+        for (client, s) in &self.sessions {
+            if s.ship().is_some() {
+                out.push(Output::Send { client: *client, message: message.clone() });
+            }
+        }
+        out
+    }
+
+    /// Ship `id` left the world (removed, or handed on): `ShipRemoved` to every welcomed
+    /// client that was told of it, except `except`, and out of every connection's classes
+    /// told and baselines. A client never told of a ship has nothing of it to drop, so a
+    /// flood of ships that come and go costs each of them nothing.
+    pub fn ship_left(&mut self, id: u32, except: Option<ClientId>) -> Vec<Output> {
         let mut out = Vec::new();
         for (client, s) in &mut self.sessions {
-            if let Some(id) = removed {
-                s.classes_told.remove(&id);
-                s.packed.forget(id);
-            }
-            if s.ship().is_none() || Some(*client) == except {
+            if !s.classes_told.remove(&id) {
                 continue;
             }
-            if let Some(id) = spawned {
-                s.classes_told.insert(id);
+            s.packed.forget(id);
+            if s.ship().is_some() && Some(*client) != except {
+                out.push(Output::Send { client: *client, message: ServerMessage::Event(Event::ShipRemoved { id }) });
             }
-            out.push(Output::Send { client: *client, message: message.clone() });
         }
         out
     }

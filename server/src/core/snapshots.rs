@@ -1,8 +1,8 @@
 //! Phase 5 of the tick: this tick's snapshot to every welcomed client: the ships in its view,
 //! within its byte budget, the most needed first (see [`super::interest`]), preceded on the
 //! stream by the classes of the ships in it that the client was not told yet (its Welcome
-//! names only the nearest [`super::players::WELCOME_SHIPS`]), so a client joins a world of
-//! any size and still learns every ship it sees. Each client's
+//! names no ship), so a client joins a world of any size for the same small cost and still
+//! learns every ship it sees. Each client's
 //! choice reads only the tick's frame and writes only its own interest, so from
 //! [`PARALLEL_CLIENTS`] clients on they are chosen for across the threads of the current
 //! rayon pool, and the outputs are the same, in the same order, for any thread count.
@@ -68,7 +68,7 @@ impl Server {
         let one = |(client, s): &mut (&ClientId, &mut Session)| {
             let bits = ship_bits_budget(r.tick_budget(tick_us, s.max_datagram));
             let own = s.ship();
-            let (interest, sender) = (&mut s.interest, &s.packed);
+            let (interest, sender) = (&mut s.interest, &mut s.packed);
             let cost = |i: usize| sender.cost_bits(tick, time_us, frame.ships[i].id, &codes[i], &model);
             // A client whose ship is not in this tick's frame sees around the origin.
             let mut chosen = interest.choose(&frame, own, [0.0; 2], r.view_radius_m, bits, full_bits, cost);

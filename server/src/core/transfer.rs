@@ -37,7 +37,6 @@ use std::collections::{BTreeMap, BTreeSet, VecDeque};
 
 use swell_shared::buoyancy::{ShipClass, ShipInput};
 use swell_shared::grid::{CellId, Grid, SHIP_ID_BITS};
-use swell_shared::net::protocol::{Event, ServerMessage};
 use swell_shared::scene::Scene;
 use swell_shared::WorldTime;
 use tracing::{error, info, warn};
@@ -442,7 +441,7 @@ impl Cell {
                         return reply(fx, LinkMessage::Refused { transfer, reason: e.chars().take(200).collect() })
                     }
                 };
-                let (id, epoch, class) = (entity.id, record.epoch, entity.ship.class.name.clone());
+                let (id, epoch) = (entity.id, record.epoch);
                 if sim.insert(entity).is_err() {
                     return;
                 }
@@ -460,8 +459,6 @@ impl Cell {
                 info!(%transfer, ship = id, epoch, %from, time_us = record.time_us, "transfer accepted");
                 fx.arrived.push(id);
                 reply(fx, LinkMessage::Accepted { transfer });
-                let ev = ServerMessage::Event(Event::ShipSpawned { id, class });
-                fx.outputs.extend(clients.broadcast(&ev, None));
             }
             LinkMessage::Resolve { resolved_below, .. } => {
                 if transfer.source() != src {
@@ -556,8 +553,7 @@ impl Cell {
             }
             clients.release_ship(id);
         }
-        let ev = ServerMessage::Event(Event::ShipRemoved { id });
-        fx.outputs.extend(clients.broadcast(&ev, steering));
+        fx.outputs.extend(clients.ship_left(id, steering));
     }
 
     /// The destination refused or aborted the transfer, or never got it: the ship is ours again.

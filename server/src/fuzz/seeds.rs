@@ -107,7 +107,6 @@ pub fn server_messages() -> Vec<(&'static str, ServerMessage)> {
                 ship_classes: cell::scene().ship_classes.iter().map(ShipClassInfo::from).collect(),
                 sailing: swell_shared::buoyancy::SailParams::default(),
                 spring: swell_shared::buoyancy::SpringParams::default(),
-                ships: vec![ShipClassOf { id: 5, class: "sloop".into() }],
                 world_edits: true,
             }),
         ),
@@ -132,7 +131,6 @@ pub fn server_messages() -> Vec<(&'static str, ServerMessage)> {
                 energy_j: 2.0e6,
             }),
         ),
-        ("ship_spawned", ServerMessage::Event(Event::ShipSpawned { id: 5, class: "sloop".into() })),
         (
             "ship_classes",
             ServerMessage::Event(Event::ShipClasses {

@@ -186,6 +186,18 @@ struct Base {
     code: SailCode,
 }
 
+/// A ship's prediction made while the budget was counted ([`Sender::cost_bits`]), for the
+/// encoder of the same tick: predicting (a sailing step) is most of a delta's cost, and every
+/// ship sent was counted first.
+#[derive(Debug, Clone, Copy)]
+struct Predicted {
+    tick: u64,
+    time_us: i64,
+    base_tick: u64,
+    model: Model,
+    p: SailCode,
+}
+
 /// What a sender sent at one tick.
 #[derive(Debug)]
 struct Sent {
@@ -222,15 +234,41 @@ pub struct SenderCounts {
     pub acks_unknown: u64,
 }
 
+/// What a sender holds of one ship: one map lookup a ship a tick for the budget and one for
+/// the encoder.
+#[derive(Debug, Clone, Copy, Default)]
+struct Held {
+    /// Its newest acknowledged state.
+    base: Option<Base>,
+    /// The tick it was last sent.
+    last_sent: Option<u64>,
+    /// The prediction [`Sender::cost_bits`] made of its baseline, for the encoder.
+    predicted: Option<Predicted>,
+}
+
+impl Held {
+    /// Its baseline if usable at `tick`.
+    fn baseline(&self, tick: u64) -> Option<Base> {
+        self.base.filter(|b| b.tick < tick && (tick - b.tick <= HISTORY_TICKS || self.last_sent == Some(b.tick)))
+    }
+
+    /// Baseline `b` predicted to `time_us`: the one [`Sender::cost_bits`] made for this tick,
+    /// time, baseline and model if it made one, else made now.
+    fn prediction(&self, tick: u64, time_us: i64, b: &Base, model: &Model) -> SailCode {
+        match self.predicted {
+            Some(c) if (c.tick, c.time_us, c.base_tick) == (tick, time_us, b.tick) && c.model == *model => c.p,
+            _ => b.code.predict((time_us - b.time_us) as f64 * 1e-6, model),
+        }
+    }
+}
+
 /// The server's side of one client (see the module docs).
 #[derive(Debug, Default)]
 pub struct Sender {
     /// What was sent at each recent tick, oldest first: (tick, time, ships).
     history: VecDeque<Sent>,
-    /// Each ship's newest acknowledged state.
-    baselines: HashMap<u32, Base>,
-    /// The tick each ship was last sent.
-    last_sent: HashMap<u32, u64>,
+    /// Each ship's baseline, last tick sent and kept prediction.
+    held: HashMap<u32, Held>,
     /// What it sent.
     pub counts: SenderCounts,
 }
@@ -261,7 +299,8 @@ impl Sender {
             w.gamma(prev.map_or(u64::from(id), |p| u64::from(id - p - 1)));
             prev = Some(id);
             scratch.clear();
-            match self.delta(&mut scratch, tick, time_us, id, &code, model) {
+            let held = self.held.entry(id).or_default();
+            match delta(held, &mut scratch, tick, time_us, &code, model) {
                 Some(exact) if scratch.bit_len() <= full_body_bits(&code) => {
                     self.counts.delta += 1;
                     self.counts.exact += u64::from(exact);
@@ -272,7 +311,7 @@ impl Sender {
                     write_full(&mut w, &code);
                 }
             }
-            self.last_sent.insert(id, tick);
+            (held.last_sent, held.predicted) = (Some(tick), None);
         }
         self.history.push_back(Sent { tick, time_us, ships: sent, acked: false });
         while self.history.len() as u64 > HISTORY_TICKS {
@@ -283,50 +322,22 @@ impl Sender {
 
     /// The most bits ship `id` in state `code` adds to this client's snapshot of `tick`: its
     /// entry (a delta if it has a usable baseline and the delta is shorter, else whole) and
-    /// an id gap of at most its id. What the budget counts.
-    pub fn cost_bits(&self, tick: u64, time_us: i64, id: u32, code: &SailCode, model: &Model) -> usize {
-        let mut scratch = BitWriter::new();
-        let body = match self.delta(&mut scratch, tick, time_us, id, code, model) {
-            Some(_) => scratch.bit_len().min(full_body_bits(code)),
+    /// an id gap of at most its id. What the budget counts. The prediction it makes is kept
+    /// for the encode of the same tick, time and model.
+    pub fn cost_bits(&mut self, tick: u64, time_us: i64, id: u32, code: &SailCode, model: &Model) -> usize {
+        let body = match self.held.get_mut(&id) {
+            Some(held) => match held.baseline(tick) {
+                Some(b) => {
+                    let p = held.prediction(tick, time_us, &b, model);
+                    held.predicted = Some(Predicted { tick, time_us, base_tick: b.tick, model: *model, p });
+                    delta_bits(tick, &b, code, &p).min(full_body_bits(code))
+                }
+                None => full_body_bits(code),
+            },
             None => full_body_bits(code),
         };
         gamma_bits(u64::from(id)) + body
     }
-
-    /// Writes ship `id`'s delta against its baseline (mode bit included) into `w`; whether
-    /// its prediction was exact, or `None` without a baseline usable at `tick`.
-    fn delta(
-        &self,
-        w: &mut BitWriter,
-        tick: u64,
-        time_us: i64,
-        id: u32,
-        code: &SailCode,
-        model: &Model,
-    ) -> Option<bool> {
-        let b = self.baselines.get(&id).copied().filter(|b| {
-            b.tick < tick && (tick - b.tick <= HISTORY_TICKS || self.last_sent.get(&id) == Some(&b.tick))
-        })?;
-        w.bit(true);
-        w.gamma(tick - b.tick - 1);
-        let p = b.code.predict((time_us - b.time_us) as f64 * 1e-6, model);
-        let orders = (code.helm, code.sail) != (p.helm, p.sail);
-        w.bit(orders);
-        if orders {
-            w.bits(u64::from(code.helm as u8), 8);
-            w.bits(u64::from(code.sail), 8);
-        }
-        let r = residual(code, &p);
-        let exact = r == [0; 4];
-        w.bit(!exact);
-        if !exact {
-            for v in r {
-                w.signed(v);
-            }
-        }
-        Some(exact)
-    }
-
     /// Takes the client's ack: each ship in the acknowledged ticks gets that state as its
     /// baseline if it is newer than the one it has. A tick is taken once, however many acks
     /// name it.
@@ -343,9 +354,9 @@ impl Sender {
             }
             self.counts.acks += 1;
             for &(id, code) in &sent.ships {
-                let newer = self.baselines.get(&id).is_none_or(|b| b.tick < t);
-                if newer {
-                    self.baselines.insert(id, Base { tick: t, time_us: sent.time_us, code });
+                let held = self.held.entry(id).or_default();
+                if held.base.is_none_or(|b| b.tick < t) {
+                    held.base = Some(Base { tick: t, time_us: sent.time_us, code });
                 }
             }
         }
@@ -353,9 +364,32 @@ impl Sender {
 
     /// Forgets a ship (out of the client's view, or gone): it is sent whole next time.
     pub fn forget(&mut self, id: u32) {
-        self.baselines.remove(&id);
-        self.last_sent.remove(&id);
+        self.held.remove(&id);
     }
+}
+
+/// Writes a ship's delta against its baseline (mode bit included) into `w`; whether its
+/// prediction was exact, or `None` without a baseline usable at `tick`.
+fn delta(held: &Held, w: &mut BitWriter, tick: u64, time_us: i64, code: &SailCode, model: &Model) -> Option<bool> {
+    let b = held.baseline(tick)?;
+    w.bit(true);
+    w.gamma(tick - b.tick - 1);
+    let p = held.prediction(tick, time_us, &b, model);
+    let orders = (code.helm, code.sail) != (p.helm, p.sail);
+    w.bit(orders);
+    if orders {
+        w.bits(u64::from(code.helm as u8), 8);
+        w.bits(u64::from(code.sail), 8);
+    }
+    let r = residual(code, &p);
+    let exact = r == [0; 4];
+    w.bit(!exact);
+    if !exact {
+        for v in r {
+            w.signed(v);
+        }
+    }
+    Some(exact)
 }
 
 /// A full state's entry without its id gap: the mode bit, the cell and offset of each axis,
@@ -376,6 +410,14 @@ fn write_full(w: &mut BitWriter, code: &SailCode) {
 fn full_body_bits(code: &SailCode) -> usize {
     1 + [code.x, code.y].iter().map(|v| super::bits::signed_bits(v >> CELL_BITS) + CELL_BITS as usize).sum::<usize>()
         + 48
+}
+
+/// The bits [`delta`] writes for `code` against baseline `b` predicted to `p`.
+fn delta_bits(tick: u64, b: &Base, code: &SailCode, p: &SailCode) -> usize {
+    let orders = if (code.helm, code.sail) != (p.helm, p.sail) { 16 } else { 0 };
+    let r = residual(code, p);
+    let residuals = if r == [0; 4] { 0 } else { r.iter().map(|&v| super::bits::signed_bits(v)).sum() };
+    1 + gamma_bits(tick - b.tick - 1) + 1 + orders + 1 + residuals
 }
 
 /// The differences of x, y, heading (the short way round) and speed.
@@ -656,6 +698,44 @@ mod tests {
         assert!(tx.counts.delta > 10_000, "{:?}", tx.counts);
     }
 
+    /// Every entry costs exactly what the encoder writes (a delta's bits are counted, not
+    /// written, and the encoder reuses the count's prediction): a snapshot is exactly the
+    /// ship count's code, each cost less its id's code plus its id gap's, padded to a byte.
+    /// A prediction kept for the budget serves only its own tick, time and model: encoding
+    /// with another wind than the costs were counted in still decodes exactly.
+    #[test]
+    fn costs_are_exact_and_a_kept_prediction_serves_only_its_own_model() {
+        let m = model();
+        let gusty = Model { wind: Wind { speed: m.wind.speed + 3.0, dir: m.wind.dir + 0.4 }, ..m };
+        let mut fleet = Fleet::new(120);
+        let (mut tx, mut rx) = (Sender::new(), Receiver::new());
+        for tick in 1..=40u64 {
+            let ships = fleet.step(&m);
+            let t_us = tick as i64 * 100_000;
+            let costs: Vec<usize> = ships.iter().map(|(id, c)| tx.cost_bits(tick, t_us, *id, c, &m)).collect();
+            // Every fifth tick is encoded in another wind than its costs were counted in.
+            let enc = if tick % 5 == 0 { gusty } else { m };
+            let before = tx.counts;
+            let packet = tx.encode(tick, t_us, &ships, &enc);
+            let got = rx.decode(tick, t_us, &packet, &enc).unwrap_or_else(|e| panic!("tick {tick}: {e}"));
+            assert!(got == ships, "tick {tick}: decoded something else");
+            if tick % 5 != 0 {
+                let mut bits = gamma_bits(ships.len() as u64);
+                let mut prev: Option<u32> = None;
+                for ((id, _), cost) in ships.iter().zip(&costs) {
+                    let gap = prev.map_or(u64::from(*id), |p| u64::from(id - p - 1));
+                    bits += cost - gamma_bits(u64::from(*id)) + gamma_bits(gap);
+                    prev = Some(*id);
+                }
+                assert_eq!(packet.len(), bits.div_ceil(8), "tick {tick}: {:?}", tx.counts);
+            }
+            if tick > 3 {
+                assert!(tx.counts.delta > before.delta, "tick {tick}: no deltas to check");
+            }
+            tx.ack(rx.ack().unwrap());
+        }
+    }
+
     /// A whole ship's entry is exactly `full_body_bits` and its id's code, `cost_bits` is
     /// exactly that for a ship without a baseline, and `full_bits_max` is reached by the
     /// worst ship it bounds (the largest id, the most negative coordinates) and by no more:
@@ -663,7 +743,7 @@ mod tests {
     #[test]
     fn whole_states_cost_exactly_what_they_take_and_the_bound_is_tight() {
         let m = model();
-        let tx = Sender::new();
+        let mut tx = Sender::new();
         for (id, max_abs) in [(0u32, 0.0), (4_096, 10_000.0), (511, 2_048.0), (u32::MAX, MAX_POSITION_M), (77, 1.0)] {
             let full = full_bits_max(id, max_abs);
             for (x, y) in [(-max_abs, -max_abs), (max_abs, max_abs), (0.0, -max_abs), (0.3 * max_abs, 0.0)] {

@@ -24,9 +24,9 @@
 use serde::{Deserialize, Serialize};
 
 /// Protocol version; a peer with another version is rejected.
-pub const PROTOCOL_VERSION: u32 = 4;
+pub const PROTOCOL_VERSION: u32 = 5;
 /// QUIC ALPN identifier.
-pub const ALPN: &[u8] = b"swell/4";
+pub const ALPN: &[u8] = b"swell/5";
 
 /// First message from a client on the reliable stream.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -71,11 +71,6 @@ pub struct Welcome {
     pub sailing: crate::buoyancy::SailParams,
     /// The pose spring every ship's pose goes through, as on the server.
     pub spring: crate::buoyancy::SpringParams,
-    /// The classes of the ships nearest the client's at the Welcome (at most 256, so that
-    /// the Welcome does not grow with the world); every other ship's arrives as
-    /// [`Event::ShipSpawned`] or [`Event::ShipClasses`] before the first snapshot that
-    /// carries it.
-    pub ships: Vec<ShipClassOf>,
     /// Whether this server takes [`ClientMessage::EditWorld`] (an embedded local server does;
     /// a dedicated one does not unless started with `--allow-world-edits`).
     pub world_edits: bool,
@@ -317,13 +312,6 @@ pub enum Event {
         radius_m: f32,
         /// Energy (J).
         energy_j: f32,
-    },
-    /// A ship entered the world.
-    ShipSpawned {
-        /// Ship id.
-        id: u32,
-        /// Ship class name (at most 256 bytes).
-        class: String,
     },
     /// A ship left the world.
     ShipRemoved {

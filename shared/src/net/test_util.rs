@@ -114,7 +114,6 @@ pub fn server_messages() -> Vec<ServerMessage> {
             }],
             sailing: crate::buoyancy::SailParams::default(),
             spring: crate::buoyancy::SpringParams::default(),
-            ships: vec![ShipClassOf { id: 5, class: "sloop".into() }],
             world_edits: false,
             sea_bands: vec![crate::sea::BandChoice { index: 0, n: 128 }, crate::sea::BandChoice { index: 2, n: 32 }],
         }),
@@ -122,7 +121,6 @@ pub fn server_messages() -> Vec<ServerMessage> {
         ServerMessage::Pong(ClockPong { seq: 9, client_send_us: 1, server_recv_us: 2, server_send_us: 3 }),
         ServerMessage::Snapshot(packed_snapshot()),
         ServerMessage::Event(explosion),
-        ServerMessage::Event(Event::ShipSpawned { id: 5, class: "sloop".into() }),
         ServerMessage::Event(Event::ShipClasses {
             ships: vec![
                 ShipClassOf { id: 700, class: "sloop".into() },

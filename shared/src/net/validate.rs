@@ -191,9 +191,6 @@ impl Validate for Welcome {
                 max: MAX_SHIPS,
             });
         }
-        if self.ships.len() > MAX_SHIPS {
-            return Err(ValidationError::TooMany { field: "ships".into(), len: self.ships.len(), max: MAX_SHIPS });
-        }
         for (i, c) in self.ship_classes.iter().enumerate() {
             string(&format!("ship_classes[{i}].name"), &c.name, MAX_STRING_BYTES)?;
             let why = |e: crate::buoyancy::HullError| e.to_string();
@@ -203,9 +200,6 @@ impl Validate for Welcome {
         }
         self.sailing.validate().map_err(|why| ValidationError::Invalid { field: "sailing".into(), why })?;
         self.spring.validate().map_err(|e| ValidationError::Invalid { field: "spring".into(), why: e.to_string() })?;
-        for (i, s) in self.ships.iter().enumerate() {
-            string(&format!("ships[{i}].class"), &s.class, MAX_STRING_BYTES)?;
-        }
         validate_bands("sea_bands", &self.sea_bands)?;
         Ok(())
     }
@@ -308,7 +302,6 @@ impl Validate for Event {
             Event::Explosion { time_us, position, radius_m, energy_j, .. } => {
                 validate_explosion(*time_us, position, *radius_m, *energy_j)
             }
-            Event::ShipSpawned { class, .. } => string("ShipSpawned.class", class, MAX_STRING_BYTES),
             Event::ShipClasses { ships } => {
                 if ships.len() > MAX_SHIPS {
                     return Err(ValidationError::TooMany {
