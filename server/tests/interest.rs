@@ -227,3 +227,65 @@ fn every_ship_in_view_comes_within_the_bound_near_ones_more_often_and_none_beyon
         rate(far)
     );
 }
+
+/// Forty clients (so phase 5 runs across the pool) that ack on four different cadences and
+/// each lose a different seventh of their snapshots hold baselines of many ages at once, and
+/// the tick shares each ship's prediction among the clients whose baseline is the same tick:
+/// every ship every client decodes is exactly the server's quantised state at that tick.
+#[test]
+fn every_client_decodes_the_servers_states_with_predictions_shared() {
+    let scene = scene();
+    let mut rig = Rig::new(&scene);
+    let mut clients = Vec::new();
+    for k in 0..40u8 {
+        let remote = SocketAddr::new(IpAddr::V4(Ipv4Addr::new(10, 0, 1, k)), 40_000);
+        let Admission::Accept(client) = rig.core.admit(rig.now, remote, true) else { panic!("refused") };
+        rig.core.handle(rig.now, Input::Connected { client, remote, max_datagram: 1_200 });
+        let hello = ClientHello { protocol_version: PROTOCOL_VERSION, client_name: "t".into(), resume_token: None };
+        rig.core.handle(rig.now, Input::Request { client, message: ClientMessage::Hello(hello) });
+        clients.push((client, u64::from(k), Receiver::new()));
+    }
+    let (mut checked, mut bytes_after_start, mut states_after_start) = (0usize, 0usize, 0usize);
+    for tick in 0..40u64 {
+        let out = rig.tick();
+        let truth: BTreeMap<u32, SailCode> = rig
+            .core
+            .sim()
+            .ships()
+            .iter()
+            .filter_map(|e| SailCode::quantise(&e.ship.sail, e.input).map(|c| (e.id, c)))
+            .collect();
+        for (client, k, rx) in &mut clients {
+            let bytes = out.iter().find_map(|o| match o {
+                Output::Datagram { client: c, bytes } if c == client => Some(bytes),
+                _ => None,
+            });
+            let Some(bytes) = bytes else { continue };
+            if (tick + *k) % 7 == 0 {
+                continue; // lost
+            }
+            let ServerMessage::Snapshot(s) = codec::decode::<ServerMessage>(bytes).unwrap() else {
+                panic!("not a snapshot")
+            };
+            let ships =
+                rx.decode(s.tick, s.server_time_us, &s.ships, &s.model(SailParams::default())).expect("decodes");
+            for (id, code) in &ships {
+                assert_eq!(Some(code), truth.get(id), "tick {tick}, client {k}: ship {id}");
+            }
+            checked += ships.len();
+            if tick >= 10 {
+                (bytes_after_start, states_after_start) =
+                    (bytes_after_start + bytes.len(), states_after_start + ships.len());
+            }
+            if tick % (*k % 4 + 1) == 0 {
+                let message = ClientMessage::Input(Wire { seq: tick as u32 + 1, helm: 0.0, sail: 1.0, ack: rx.ack() });
+                rig.core.handle(rig.now, Input::Datagram { client: *client, message, received: rig.now });
+            }
+        }
+    }
+    assert!(checked > 40 * 30 * 40, "only {checked} ship states checked");
+    // Deltas, not whole states (about 14 bytes each), once the acks flow: the predictions
+    // are what decoding rests on.
+    let per_ship = bytes_after_start as f64 / states_after_start as f64;
+    assert!(per_ship < 4.0, "{per_ship:.2} bytes a ship state");
+}

@@ -71,3 +71,26 @@ mod tests {
         assert_eq!(gaussian_pair(9, 2, -5, 6), gaussian_pair(9, 2, -5, 6));
     }
 }
+
+/// A multiplicative hash of a ship id, for maps keyed by ids a server hands out itself
+/// (never a peer's choice), so a keyed hash buys nothing there and costs a third of a
+/// client's interest choice and its packed encode.
+#[derive(Debug, Default, Clone, Copy)]
+pub struct IdHasher(u64);
+
+impl std::hash::Hasher for IdHasher {
+    fn finish(&self) -> u64 {
+        self.0
+    }
+    fn write(&mut self, bytes: &[u8]) {
+        for &b in bytes {
+            self.0 = (self.0 ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3);
+        }
+    }
+    fn write_u32(&mut self, v: u32) {
+        self.0 = (u64::from(v) ^ 0x9e37_79b9).wrapping_mul(0x9e37_79b9_7f4a_7c15);
+    }
+}
+
+/// A map keyed by server-assigned ship ids, hashed with [`IdHasher`].
+pub type IdMap<V> = std::collections::HashMap<u32, V, std::hash::BuildHasherDefault<IdHasher>>;

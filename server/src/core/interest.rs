@@ -31,8 +31,7 @@
 //! does not send `i` sends `m` of those older ones, which then rank after `i`. So `i` is among
 //! the `m` oldest after at most `ceil(n / m)` ticks. `server/tests/interest.rs` measures it.
 
-use std::collections::HashMap;
-
+use swell_shared::hash::IdMap;
 use swell_shared::net::protocol::ShipState;
 use swell_shared::scene::ServerRules;
 
@@ -176,27 +175,6 @@ fn drift(sent: &(ShipState, i64), now: &ShipState, now_us: i64) -> f64 {
         - std::f64::consts::PI;
     (dx * dx + dy * dy).sqrt() + 10.0 * dh.abs()
 }
-
-/// A multiplicative hash of a ship id. Ids are the server's own, never a peer's, so a
-/// keyed hash buys nothing here and costs a third of the choice.
-#[derive(Debug, Default, Clone, Copy)]
-pub struct IdHasher(u64);
-
-impl std::hash::Hasher for IdHasher {
-    fn finish(&self) -> u64 {
-        self.0
-    }
-    fn write(&mut self, bytes: &[u8]) {
-        for &b in bytes {
-            self.0 = (self.0 ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3);
-        }
-    }
-    fn write_u32(&mut self, v: u32) {
-        self.0 = (u64::from(v) ^ 0x9e37_79b9).wrapping_mul(0x9e37_79b9_7f4a_7c15);
-    }
-}
-
-type IdMap<V> = HashMap<u32, V, std::hash::BuildHasherDefault<IdHasher>>;
 
 /// One client's view: what it was sent of every ship in view.
 #[derive(Debug, Default)]

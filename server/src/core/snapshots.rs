@@ -8,8 +8,10 @@
 //! rayon pool, and the outputs are the same, in the same order, for any thread count.
 
 use rayon::prelude::*;
+use std::sync::OnceLock;
 use swell_shared::net::codec;
-use swell_shared::net::packed::{self, Model, SailCode};
+
+use swell_shared::net::packed::{self, Model, Predictions, SailCode};
 use swell_shared::net::protocol::{Event, PackedSnapshot, SeaProbe, ServerMessage, ShipClassOf};
 
 use swell_shared::net::validate::MAX_SHIPS;
@@ -20,6 +22,51 @@ use super::{ClientId, Output, Server};
 
 /// Clients from which phase 5 chooses across the rayon pool.
 const PARALLEL_CLIENTS: usize = 32;
+
+/// Baseline ages (ticks) whose predictions the clients of a tick share: a client that acks
+/// on time holds baselines two to four ticks old.
+const SHARED_AGES: usize = 8;
+
+/// One prediction: the baseline's tick, time and state, and the state predicted from it.
+type Slot = OnceLock<(u64, i64, SailCode, SailCode)>;
+
+/// This tick's predictions, made once for every client whose baseline of a ship is the same
+/// tick (see [`packed::Predictions`]): the first client to need one makes it, the others
+/// read it. A prediction is a pure function of its arguments, so the snapshots are the same
+/// whichever client made it and for any thread count.
+struct TickPredictions<'a> {
+    frame: &'a Frame<'a>,
+    tick: u64,
+    time_us: i64,
+    model: Model,
+    /// Per frame ship, per age `1..=SHARED_AGES`.
+    slots: Vec<[Slot; SHARED_AGES]>,
+}
+
+impl Predictions for TickPredictions<'_> {
+    fn predict(
+        &self,
+        id: u32,
+        base_tick: u64,
+        base_time_us: i64,
+        base: &SailCode,
+        time_us: i64,
+        model: &Model,
+    ) -> SailCode {
+        let own = || base.predict((time_us - base_time_us) as f64 * 1e-6, model);
+        let age = self.tick.wrapping_sub(base_tick);
+        if !(1..=SHARED_AGES as u64).contains(&age) || time_us != self.time_us || *model != self.model {
+            return own();
+        }
+        let Some(i) = self.frame.index_of(id) else { return own() };
+        let (t, at, b, p) = self.slots[i][age as usize - 1].get_or_init(|| (base_tick, base_time_us, *base, own()));
+        if (*t, *at, b) == (base_tick, base_time_us, base) {
+            *p
+        } else {
+            own()
+        }
+    }
+}
 
 impl Server {
     /// Phase 5.
@@ -64,12 +111,19 @@ impl Server {
         let max_abs = snapshot.ships.iter().map(|x| x.position[0].abs().max(x.position[1].abs())).fold(0.0, f64::max);
         let full_bits = packed::full_bits_max(max_id, max_abs);
         let tick_us = self.config.tick_us;
+        let shared = TickPredictions {
+            frame: &frame,
+            tick,
+            time_us,
+            model,
+            slots: (0..frame.ships.len()).map(|_| std::array::from_fn(|_| OnceLock::new())).collect(),
+        };
         let mut playing: Vec<_> = self.clients.sessions.iter_mut().filter(|(_, s)| s.ship().is_some()).collect();
         let one = |(client, s): &mut (&ClientId, &mut Session)| {
             let bits = ship_bits_budget(r.tick_budget(tick_us, s.max_datagram));
             let own = s.ship();
-            let (interest, sender) = (&mut s.interest, &mut s.packed);
-            let cost = |i: usize| sender.cost_bits(tick, time_us, frame.ships[i].id, &codes[i], &model);
+            let (interest, sender) = (&mut s.interest, &s.packed);
+            let cost = |i: usize| sender.cost_bits_shared(tick, time_us, frame.ships[i].id, &codes[i], &model, &shared);
             // A client whose ship is not in this tick's frame sees around the origin.
             let mut chosen = interest.choose(&frame, own, [0.0; 2], r.view_radius_m, bits, full_bits, cost);
             chosen.sort_unstable_by_key(|&i| frame.ships[i].id);
@@ -81,7 +135,7 @@ impl Server {
                 .collect();
             let ships: Vec<(u32, SailCode)> = chosen.iter().map(|&i| (frame.ships[i].id, codes[i])).collect();
             let probe = own.and_then(|id| frame.index_of(id)).map(|i| probes[i]);
-            let bytes = s.packed.encode(tick, time_us, &ships, &model);
+            let bytes = s.packed.encode_shared(tick, time_us, &ships, &model, &shared);
             let message =
                 ServerMessage::Snapshot(PackedSnapshot { tick, server_time_us: time_us, wind, probe, ships: bytes });
             let datagram = match codec::encode(&message) {

@@ -186,16 +186,33 @@ struct Base {
     code: SailCode,
 }
 
-/// A ship's prediction made while the budget was counted ([`Sender::cost_bits`]), for the
-/// encoder of the same tick: predicting (a sailing step) is most of a delta's cost, and every
-/// ship sent was counted first.
-#[derive(Debug, Clone, Copy)]
-struct Predicted {
-    tick: u64,
-    time_us: i64,
-    base_tick: u64,
-    model: Model,
-    p: SailCode,
+/// Predictions shared by the senders of one tick. A ship's baseline at tick `t` is the state
+/// every client was sent of it at `t`, so its prediction to this tick is the same for every
+/// client whose baseline is that tick: a server counting hundreds of clients' budgets asks
+/// this once per ship and baseline tick instead of once per client.
+pub trait Predictions {
+    /// `base`, ship `id`'s state at tick `base_tick` and time `base_time_us`, predicted to
+    /// `time_us` under `model` (what [`SailCode::predict`] gives: an implementation may only
+    /// return a prediction it made of exactly these arguments).
+    fn predict(
+        &self,
+        id: u32,
+        base_tick: u64,
+        base_time_us: i64,
+        base: &SailCode,
+        time_us: i64,
+        model: &Model,
+    ) -> SailCode;
+}
+
+/// No sharing: every prediction made on the spot.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct OwnPredictions;
+
+impl Predictions for OwnPredictions {
+    fn predict(&self, _: u32, _: u64, base_time_us: i64, base: &SailCode, time_us: i64, model: &Model) -> SailCode {
+        base.predict((time_us - base_time_us) as f64 * 1e-6, model)
+    }
 }
 
 /// What a sender sent at one tick.
@@ -234,31 +251,20 @@ pub struct SenderCounts {
     pub acks_unknown: u64,
 }
 
-/// What a sender holds of one ship: one map lookup a ship a tick for the budget and one for
-/// the encoder.
+/// What a sender holds of one ship (64 bytes: a server holds one per ship per client, and
+/// the budget and the encoder each look it up once a ship a tick).
 #[derive(Debug, Clone, Copy, Default)]
 struct Held {
     /// Its newest acknowledged state.
     base: Option<Base>,
     /// The tick it was last sent.
     last_sent: Option<u64>,
-    /// The prediction [`Sender::cost_bits`] made of its baseline, for the encoder.
-    predicted: Option<Predicted>,
 }
 
 impl Held {
     /// Its baseline if usable at `tick`.
     fn baseline(&self, tick: u64) -> Option<Base> {
         self.base.filter(|b| b.tick < tick && (tick - b.tick <= HISTORY_TICKS || self.last_sent == Some(b.tick)))
-    }
-
-    /// Baseline `b` predicted to `time_us`: the one [`Sender::cost_bits`] made for this tick,
-    /// time, baseline and model if it made one, else made now.
-    fn prediction(&self, tick: u64, time_us: i64, b: &Base, model: &Model) -> SailCode {
-        match self.predicted {
-            Some(c) if (c.tick, c.time_us, c.base_tick) == (tick, time_us, b.tick) && c.model == *model => c.p,
-            _ => b.code.predict((time_us - b.time_us) as f64 * 1e-6, model),
-        }
     }
 }
 
@@ -268,7 +274,7 @@ pub struct Sender {
     /// What was sent at each recent tick, oldest first: (tick, time, ships).
     history: VecDeque<Sent>,
     /// Each ship's baseline, last tick sent and kept prediction.
-    held: HashMap<u32, Held>,
+    held: crate::hash::IdMap<Held>,
     /// What it sent.
     pub counts: SenderCounts,
 }
@@ -282,6 +288,18 @@ impl Sender {
     /// The packed snapshot of `ships` (in increasing id order; others are skipped) at `tick`
     /// and world time `time_us`.
     pub fn encode(&mut self, tick: u64, time_us: i64, ships: &[(u32, SailCode)], model: &Model) -> Vec<u8> {
+        self.encode_shared(tick, time_us, ships, model, &OwnPredictions)
+    }
+
+    /// [`Self::encode`] with its predictions from `shared` (see [`Predictions`]).
+    pub fn encode_shared(
+        &mut self,
+        tick: u64,
+        time_us: i64,
+        ships: &[(u32, SailCode)],
+        model: &Model,
+        shared: &dyn Predictions,
+    ) -> Vec<u8> {
         let mut w = BitWriter::new();
         let mut sent = Vec::with_capacity(ships.len());
         let mut prev: Option<u32> = None;
@@ -300,7 +318,7 @@ impl Sender {
             prev = Some(id);
             scratch.clear();
             let held = self.held.entry(id).or_default();
-            match delta(held, &mut scratch, tick, time_us, &code, model) {
+            match delta(held, id, &mut scratch, tick, time_us, &code, model, shared) {
                 Some(exact) if scratch.bit_len() <= full_body_bits(&code) => {
                     self.counts.delta += 1;
                     self.counts.exact += u64::from(exact);
@@ -311,7 +329,7 @@ impl Sender {
                     write_full(&mut w, &code);
                 }
             }
-            (held.last_sent, held.predicted) = (Some(tick), None);
+            held.last_sent = Some(tick);
         }
         self.history.push_back(Sent { tick, time_us, ships: sent, acked: false });
         while self.history.len() as u64 > HISTORY_TICKS {
@@ -322,14 +340,26 @@ impl Sender {
 
     /// The most bits ship `id` in state `code` adds to this client's snapshot of `tick`: its
     /// entry (a delta if it has a usable baseline and the delta is shorter, else whole) and
-    /// an id gap of at most its id. What the budget counts. The prediction it makes is kept
-    /// for the encode of the same tick, time and model.
-    pub fn cost_bits(&mut self, tick: u64, time_us: i64, id: u32, code: &SailCode, model: &Model) -> usize {
-        let body = match self.held.get_mut(&id) {
+    /// an id gap of at most its id. What the budget counts: a delta's bits are counted, not
+    /// written.
+    pub fn cost_bits(&self, tick: u64, time_us: i64, id: u32, code: &SailCode, model: &Model) -> usize {
+        self.cost_bits_shared(tick, time_us, id, code, model, &OwnPredictions)
+    }
+
+    /// [`Self::cost_bits`] with its prediction from `shared` (see [`Predictions`]).
+    pub fn cost_bits_shared(
+        &self,
+        tick: u64,
+        time_us: i64,
+        id: u32,
+        code: &SailCode,
+        model: &Model,
+        shared: &dyn Predictions,
+    ) -> usize {
+        let body = match self.held.get(&id) {
             Some(held) => match held.baseline(tick) {
                 Some(b) => {
-                    let p = held.prediction(tick, time_us, &b, model);
-                    held.predicted = Some(Predicted { tick, time_us, base_tick: b.tick, model: *model, p });
+                    let p = shared.predict(id, b.tick, b.time_us, &b.code, time_us, model);
                     delta_bits(tick, &b, code, &p).min(full_body_bits(code))
                 }
                 None => full_body_bits(code),
@@ -370,11 +400,21 @@ impl Sender {
 
 /// Writes a ship's delta against its baseline (mode bit included) into `w`; whether its
 /// prediction was exact, or `None` without a baseline usable at `tick`.
-fn delta(held: &Held, w: &mut BitWriter, tick: u64, time_us: i64, code: &SailCode, model: &Model) -> Option<bool> {
+#[allow(clippy::too_many_arguments)]
+fn delta(
+    held: &Held,
+    id: u32,
+    w: &mut BitWriter,
+    tick: u64,
+    time_us: i64,
+    code: &SailCode,
+    model: &Model,
+    shared: &dyn Predictions,
+) -> Option<bool> {
     let b = held.baseline(tick)?;
     w.bit(true);
     w.gamma(tick - b.tick - 1);
-    let p = held.prediction(tick, time_us, &b, model);
+    let p = shared.predict(id, b.tick, b.time_us, &b.code, time_us, model);
     let orders = (code.helm, code.sail) != (p.helm, p.sail);
     w.bit(orders);
     if orders {
@@ -699,12 +739,11 @@ mod tests {
     }
 
     /// Every entry costs exactly what the encoder writes (a delta's bits are counted, not
-    /// written, and the encoder reuses the count's prediction): a snapshot is exactly the
-    /// ship count's code, each cost less its id's code plus its id gap's, padded to a byte.
-    /// A prediction kept for the budget serves only its own tick, time and model: encoding
-    /// with another wind than the costs were counted in still decodes exactly.
+    /// written): a snapshot is exactly the ship count's code, each cost less its id's code
+    /// plus its id gap's, padded to a byte. Encoding in another wind than the costs were
+    /// counted in still decodes exactly.
     #[test]
-    fn costs_are_exact_and_a_kept_prediction_serves_only_its_own_model() {
+    fn costs_are_exact_and_encoding_in_another_wind_still_decodes() {
         let m = model();
         let gusty = Model { wind: Wind { speed: m.wind.speed + 3.0, dir: m.wind.dir + 0.4 }, ..m };
         let mut fleet = Fleet::new(120);
@@ -743,7 +782,7 @@ mod tests {
     #[test]
     fn whole_states_cost_exactly_what_they_take_and_the_bound_is_tight() {
         let m = model();
-        let mut tx = Sender::new();
+        let tx = Sender::new();
         for (id, max_abs) in [(0u32, 0.0), (4_096, 10_000.0), (511, 2_048.0), (u32::MAX, MAX_POSITION_M), (77, 1.0)] {
             let full = full_bits_max(id, max_abs);
             for (x, y) in [(-max_abs, -max_abs), (max_abs, max_abs), (0.0, -max_abs), (0.3 * max_abs, 0.0)] {
