@@ -1,9 +1,8 @@
 //! What a flood of joins costs the tick (issue #14's ghost test, without the network): the
 //! 400-ship fleet's tick through the sans-IO core, calm, and with 25 connections that say
 //! Hello and 25 that vanish every tick (the ghost attack's rate: 2,000 cycles in 8 s). Each
-//! join is a Welcome, a ship placed and posed, and a first snapshot preceded by the classes
-//! of the ships in it; each drop a ship removed and told to the clients that saw it.
-//! Criterion's time is one tick (100 ms of world time). The same on the open ocean, the CI ghost test's world.
+//! join is a Welcome and a ship placed and posed (a ghost sends no datagram, so it gets no
+//! snapshot); each drop a ship removed. Criterion's time is one tick (100 ms of world time). The same on the open ocean, the CI ghost test's world.
 
 use std::net::{IpAddr, Ipv4Addr, SocketAddr};
 

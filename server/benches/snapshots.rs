@@ -14,7 +14,9 @@ use swell_server::sim::Simulation;
 use swell_shared::buoyancy::SailParams;
 use swell_shared::net::codec;
 use swell_shared::net::packed::Receiver;
-use swell_shared::net::protocol::{ClientHello, ClientMessage, Input as Wire, ServerMessage, PROTOCOL_VERSION};
+use swell_shared::net::protocol::{
+    ClientHello, ClientMessage, ClockPing, Input as Wire, ServerMessage, PROTOCOL_VERSION,
+};
 use swell_shared::scene::{self, OnDisconnect};
 use swell_shared::WorldTime;
 
@@ -58,6 +60,9 @@ impl Rig {
             let hello =
                 ClientHello { protocol_version: PROTOCOL_VERSION, client_name: "player".into(), resume_token: None };
             rig.core.handle(now, Input::Request { client, message: ClientMessage::Hello(hello) });
+            // Heard on the datagram path, as a client's first ping makes it.
+            let message = ClientMessage::Ping(ClockPing { client_send_us: 0, seq: 1 });
+            rig.core.handle(now, Input::Datagram { client, message, received: now });
             rig.receivers.insert(client, (Receiver::new(), 0));
         }
         rig

@@ -12,7 +12,9 @@ use swell_server::sim::Simulation;
 use swell_shared::buoyancy::SailParams;
 use swell_shared::net::codec;
 use swell_shared::net::packed::{Receiver, SailCode};
-use swell_shared::net::protocol::{ClientHello, ClientMessage, Input as Wire, ServerMessage, PROTOCOL_VERSION};
+use swell_shared::net::protocol::{
+    ClientHello, ClientMessage, ClockPing, Input as Wire, ServerMessage, PROTOCOL_VERSION,
+};
 use swell_shared::scene::{self, OnDisconnect, Scene};
 use swell_shared::WorldTime;
 
@@ -98,6 +100,12 @@ fn snapshot_of(out: &[Output], rx: &mut Receiver) -> (Vec<(u32, SailCode)>, usiz
     }
 }
 
+/// A clock ping from `client`: snapshots go only to a connection heard on the datagram path.
+fn ping(rig: &mut Rig, client: swell_server::core::ClientId) {
+    let message = ClientMessage::Ping(ClockPing { client_send_us: 0, seq: 1 });
+    rig.core.handle(rig.now, Input::Datagram { client, message, received: rig.now });
+}
+
 /// A client of `rig` welcomed: its id and ship.
 fn join(rig: &mut Rig) -> (swell_server::core::ClientId, u32) {
     let remote = SocketAddr::new(IpAddr::V4(Ipv4Addr::new(10, 0, 0, 1)), 40_000);
@@ -105,6 +113,7 @@ fn join(rig: &mut Rig) -> (swell_server::core::ClientId, u32) {
     rig.core.handle(rig.now, Input::Connected { client, remote, max_datagram: 1_200 });
     let hello = ClientHello { protocol_version: PROTOCOL_VERSION, client_name: "t".into(), resume_token: None };
     rig.core.handle(rig.now, Input::Request { client, message: ClientMessage::Hello(hello) });
+    ping(rig, client);
     let welcome = rig.tick();
     let own = welcome
         .iter()
@@ -243,6 +252,7 @@ fn every_client_decodes_the_servers_states_with_predictions_shared() {
         rig.core.handle(rig.now, Input::Connected { client, remote, max_datagram: 1_200 });
         let hello = ClientHello { protocol_version: PROTOCOL_VERSION, client_name: "t".into(), resume_token: None };
         rig.core.handle(rig.now, Input::Request { client, message: ClientMessage::Hello(hello) });
+        ping(&mut rig, client);
         clients.push((client, u64::from(k), Receiver::new()));
     }
     let (mut checked, mut bytes_after_start, mut states_after_start) = (0usize, 0usize, 0usize);
@@ -256,17 +266,17 @@ fn every_client_decodes_the_servers_states_with_predictions_shared() {
             .filter_map(|e| SailCode::quantise(&e.ship.sail, e.input).map(|c| (e.id, c)))
             .collect();
         for (client, k, rx) in &mut clients {
-            let bytes = out.iter().find_map(|o| match o {
-                Output::Datagram { client: c, bytes } if c == client => Some(bytes),
+            let snapshot = out.iter().find_map(|o| match o {
+                Output::Datagram { client: c, bytes } if c == client => match codec::decode(bytes) {
+                    Ok(ServerMessage::Snapshot(s)) => Some((s, bytes)),
+                    _ => None, // the ping's pong
+                },
                 _ => None,
             });
-            let Some(bytes) = bytes else { continue };
+            let Some((s, bytes)) = snapshot else { continue };
             if (tick + *k) % 7 == 0 {
                 continue; // lost
             }
-            let ServerMessage::Snapshot(s) = codec::decode::<ServerMessage>(bytes).unwrap() else {
-                panic!("not a snapshot")
-            };
             let ships =
                 rx.decode(s.tick, s.server_time_us, &s.ships, &s.model(SailParams::default())).expect("decodes");
             for (id, code) in &ships {

@@ -111,6 +111,13 @@ impl Rig {
         self.handle(Input::Request { client, message: ClientMessage::Hello(hello) });
     }
 
+    /// A clock ping from `client` (snapshots go only to a connection heard on the datagram
+    /// path).
+    fn ping(&mut self, client: ClientId) {
+        let message = ClientMessage::Ping(ClockPing { client_send_us: 0, seq: 1 });
+        self.handle(Input::Datagram { client, message, received: self.now });
+    }
+
     /// The Welcome `client` got (ship, token), taking it out of the outputs.
     fn welcome(&mut self, client: ClientId) -> Option<(u32, u64)> {
         let i = self.out.iter().position(
@@ -169,6 +176,43 @@ fn ghosts_leave_no_ship_behind() {
         assert_eq!(rig.ships(), rig.scene_ships, "a short session kept its ship");
     }
     assert_eq!(rig.core.client_count(), 0);
+}
+
+/// Snapshots go only to a connection heard on the datagram path: one that says Hello and
+/// sends no datagram is welcomed and its ship placed, but phase 5 spends nothing on it (a
+/// ghost flood's connections vanish before they would); its first ping brings its
+/// snapshots, one a tick from the next tick on.
+#[test]
+fn snapshots_wait_for_the_first_datagram() {
+    let mut rig = Rig::new(&scene(), OnDisconnect::Remove, Limits::default());
+    let ships = rig.ships();
+    let c = rig.connect();
+    rig.hello(c, None);
+    let snapshots = |rig: &Rig| {
+        rig.out
+            .iter()
+            .filter(|o| match o {
+                Output::Datagram { client, bytes } if *client == c => {
+                    matches!(codec::decode::<ServerMessage>(bytes), Ok(ServerMessage::Snapshot(_)))
+                }
+                _ => false,
+            })
+            .count()
+    };
+    for _ in 0..5 {
+        rig.tick();
+    }
+    rig.welcome(c).expect("welcomed");
+    assert_eq!(rig.ships(), ships + 1, "its ship is placed");
+    assert_eq!(snapshots(&rig), 0, "snapshots to a connection never heard");
+    rig.ping(c);
+    assert_eq!(snapshots(&rig), 0, "a snapshot out of the tick");
+    rig.tick();
+    assert_eq!(snapshots(&rig), 1);
+    for _ in 0..4 {
+        rig.tick();
+    }
+    assert_eq!(snapshots(&rig), 5);
 }
 
 #[test]
@@ -407,6 +451,7 @@ fn the_welcome_stays_small_in_a_world_of_five_thousand_ships() {
         assert_eq!(rig.ships(), ships);
         let c = rig.connect();
         rig.hello(c, None);
+        rig.ping(c);
         rig.tick();
         let w = rig
             .out

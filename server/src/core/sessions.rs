@@ -66,6 +66,11 @@ pub(super) struct Session {
     pub classes_told: HashSet<u32>,
     /// Its packed snapshots' baselines and history.
     pub packed: packed::Sender,
+    /// Whether a datagram of it was taken (a ping or an input): snapshots go only to a
+    /// connection heard on the datagram path, so one that says Hello and vanishes, or whose
+    /// datagrams never arrive, costs phase 5 nothing. A client sends a ping and an input as
+    /// soon as it is welcomed.
+    pub heard: bool,
 }
 
 impl Session {
@@ -88,6 +93,7 @@ impl Session {
             interest: Interest::default(),
             classes_told: HashSet::new(),
             packed: packed::Sender::new(),
+            heard: false,
         }
     }
 
@@ -258,11 +264,13 @@ impl Clients {
         }
         match message {
             ClientMessage::Ping(p) if s.pings.take(now) => {
+                s.heard = true;
                 let pong = ClockPong::reply(&p, received.as_micros(), now.as_micros().max(received.as_micros()));
                 let bytes = codec::encode(&ServerMessage::Pong(pong)).ok()?;
                 Some(Output::Datagram { client, bytes })
             }
             ClientMessage::Input(i) if s.inputs.take(now) => {
+                s.heard = true;
                 // An ack is news whatever the input's order: what it names was decoded.
                 if let Some(ack) = i.ack {
                     s.packed.ack(ack);

@@ -71,7 +71,7 @@ impl Predictions for TickPredictions<'_> {
 impl Server {
     /// Phase 5.
     pub(super) fn send_snapshots(&mut self) {
-        if self.clients.playing().next().is_none() {
+        if !self.clients.sessions.values().any(|s| s.heard && s.ship().is_some()) {
             return;
         }
         let mut snapshot = self.sim.snapshot();
@@ -118,7 +118,9 @@ impl Server {
             model,
             slots: (0..frame.ships.len()).map(|_| std::array::from_fn(|_| OnceLock::new())).collect(),
         };
-        let mut playing: Vec<_> = self.clients.sessions.iter_mut().filter(|(_, s)| s.ship().is_some()).collect();
+        // Only connections heard on the datagram path (see `Session::heard`).
+        let mut playing: Vec<_> =
+            self.clients.sessions.iter_mut().filter(|(_, s)| s.heard && s.ship().is_some()).collect();
         let one = |(client, s): &mut (&ClientId, &mut Session)| {
             let bits = ship_bits_budget(r.tick_budget(tick_us, s.max_datagram));
             let own = s.ship();

@@ -200,6 +200,10 @@ impl Driven {
         d.input(Input::Connected { client: d.client, remote, max_datagram: 1200 });
         let hello = ClientHello { protocol_version: PROTOCOL_VERSION, client_name: "fuzz".into(), resume_token: None };
         d.input(Input::Request { client: d.client, message: ClientMessage::Hello(hello) });
+        // A ping, as a client's first datagram: snapshots go only to a connection heard on
+        // the datagram path, and the drain checks every datagram the core sends.
+        let ping = ClientMessage::Ping(swell_shared::net::protocol::ClockPing { client_send_us: 0, seq: 1 });
+        d.input(Input::Datagram { client: d.client, message: ping, received: d.now });
         d.ticks(2);
         d
     }
