@@ -168,11 +168,11 @@ fn ghosts_leave_the_world_as_it_was() {
 /// The bound, 20% and no floor, on the 400-ship fleet, whose tick is real work (on
 /// rayon's pool) and on which the ghosts' own ships are noise. With the network's threads at
 /// nice 10 (`swell_server::priority`), protocol 5's cheap joins and snapshots only to a
-/// connection heard on the datagram path, the tick mean rose -5% to +20% in 5 runs on the
-/// loaded 2-core machine, one of them just over 20% (REPORT.md "Attacks"): too close to the
+/// connection heard on the datagram path, the tick mean rose -5% to +21% in 8 runs on the
+/// loaded 2-core machine, two of them just over 20% (REPORT.md "Attacks"): too close to the
 /// bound for CI.
 #[test]
-#[ignore = "within 20% in 4 of 5 runs on a loaded 2-core machine; REPORT.md \"Attacks\""]
+#[ignore = "within 20% in 6 of 8 runs on a loaded 2-core machine; REPORT.md \"Attacks\""]
 fn ghosts_on_the_fleet_keep_the_tick_within_20_percent() {
     let _one = serial();
     let (calm_ms, during_ms) = ghosts("fleet");
