@@ -97,6 +97,11 @@ impl Session {
         }
     }
 
+    /// Whether phase 5 sends it snapshots: it plays, and was heard on the datagram path.
+    pub fn served(&self) -> bool {
+        self.heard && self.ship().is_some()
+    }
+
     /// The ship it steers.
     pub fn ship(&self) -> Option<u32> {
         match self.state {

@@ -53,7 +53,7 @@ impl Predictions for TickPredictions<'_> {
         time_us: i64,
         model: &Model,
     ) -> SailCode {
-        let own = || base.predict((time_us - base_time_us) as f64 * 1e-6, model);
+        let own = || packed::OwnPredictions.predict(id, base_tick, base_time_us, base, time_us, model);
         let age = self.tick.wrapping_sub(base_tick);
         if !(1..=SHARED_AGES as u64).contains(&age) || time_us != self.time_us || *model != self.model {
             return own();
@@ -71,7 +71,7 @@ impl Predictions for TickPredictions<'_> {
 impl Server {
     /// Phase 5.
     pub(super) fn send_snapshots(&mut self) {
-        if !self.clients.sessions.values().any(|s| s.heard && s.ship().is_some()) {
+        if !self.clients.sessions.values().any(Session::served) {
             return;
         }
         let mut snapshot = self.sim.snapshot();
@@ -118,9 +118,7 @@ impl Server {
             model,
             slots: (0..frame.ships.len()).map(|_| std::array::from_fn(|_| OnceLock::new())).collect(),
         };
-        // Only connections heard on the datagram path (see `Session::heard`).
-        let mut playing: Vec<_> =
-            self.clients.sessions.iter_mut().filter(|(_, s)| s.heard && s.ship().is_some()).collect();
+        let mut playing: Vec<_> = self.clients.sessions.iter_mut().filter(|(_, s)| s.served()).collect();
         let one = |(client, s): &mut (&ClientId, &mut Session)| {
             let bits = ship_bits_budget(r.tick_budget(tick_us, s.max_datagram));
             let own = s.ship();
