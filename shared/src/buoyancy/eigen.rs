@@ -24,6 +24,15 @@ type M3 = [[f64; 3]; 3];
 const IDENTITY: M3 = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
 /// Safety stop; Wilkinson-shift QR converges in a handful of steps.
 const MAX_QR_STEPS: usize = 64;
+/// The rounding noise of an entry of the scaled matrix (largest entry about 1). The
+/// rotations update the whole matrix, each entry as a sum of products of entries up to 1,
+/// so an off-diagonal entry that has converged stays at a few `EPSILON` instead of falling to
+/// zero: 1.7 `EPSILON` in the slowest of `tests::the_shifted_qr_deflates_in_a_handful_of_steps`'
+/// matrices, where a test relative to its diagonal neighbours alone (one of them 2.6e-5)
+/// never passed, and the QR steps, shifted towards the eigenvalue already found, took 55
+/// steps to deflate the other entry. Setting such an entry to zero perturbs the matrix by
+/// its own rounding: the backward error the method has anyway.
+const NOISE: f64 = 4.0 * f64::EPSILON;
 
 /// Eigen-decomposition of the symmetric matrix `a` (only the upper triangle is
 /// read). Returns `None` if an entry is not finite.
@@ -43,7 +52,7 @@ pub fn symmetric_eigen3(a: &M3) -> Option<SymmetricEigen3> {
         [s(a[0][2]), s(a[1][2]), s(a[2][2])],
     ];
     let mut v = householder(&mut t);
-    diagonalize_tridiagonal(&mut t, &mut v);
+    let _qr_steps = diagonalize_tridiagonal(&mut t, &mut v);
     Some(sorted([t[0][0] * scale, t[1][1] * scale, t[2][2] * scale], &v))
 }
 
@@ -63,25 +72,34 @@ fn householder(t: &mut M3) -> M3 {
     h
 }
 
-fn diagonalize_tridiagonal(t: &mut M3, v: &mut M3) {
-    for _ in 0..MAX_QR_STEPS {
+/// Diagonalises the tridiagonal `t`, accumulating the rotations into `v`; returns the QR
+/// steps it took.
+fn diagonalize_tridiagonal(t: &mut M3, v: &mut M3) -> usize {
+    for steps in 0..MAX_QR_STEPS {
         let top = negligible(t, 0, 1);
         let bottom = negligible(t, 1, 2);
         match (top, bottom) {
-            (true, true) => return,
-            (true, false) => return jacobi(t, v, 1, 2),
-            (false, true) => return jacobi(t, v, 0, 1),
+            (true, true) => return steps,
+            (true, false) => {
+                jacobi(t, v, 1, 2);
+                return steps;
+            }
+            (false, true) => {
+                jacobi(t, v, 0, 1);
+                return steps;
+            }
             (false, false) => qr_step(t, v),
         }
     }
+    MAX_QR_STEPS
 }
 
 /// Whether the off-diagonal entry (i, j) is negligible beside its diagonal
-/// neighbours (it is then set to exactly zero). The matrix is scaled to a largest
-/// entry of about 1, so `EPSILON^2` is an absolute floor for zero diagonals.
+/// neighbours or at the rounding noise of the whole matrix, [`NOISE`] (it is then set to
+/// exactly zero). The matrix is scaled to a largest entry of about 1.
 fn negligible(t: &mut M3, i: usize, j: usize) -> bool {
     let e = t[i][j].abs();
-    let small = e <= f64::EPSILON * (t[i][i].abs() + t[j][j].abs()) || e <= f64::EPSILON * f64::EPSILON;
+    let small = e <= f64::EPSILON * (t[i][i].abs() + t[j][j].abs()) || e <= NOISE;
     if small {
         t[i][j] = 0.0;
         t[j][i] = 0.0;
@@ -226,6 +244,31 @@ mod tests {
             let err = (0..3).map(|i| (e.values[i] - d[i]).abs()).fold(0.0, f64::max);
             assert!(err < 1e-14 * 5.0, "eigenvalues off by {err:e}, allowed 5e-14");
         }
+    }
+
+    /// The module's claim: Wilkinson-shift QR deflates in a handful of steps (its convergence
+    /// is cubic). Over these 2,000 random matrices, scaled as `symmetric_eigen3` scales them,
+    /// the most steps taken is 5, the mean 2.56; the bound is twice the most. Before
+    /// [`NOISE`] the most was 55 (mean 2.85): an entry converged to rounding noise was never
+    /// called negligible. A wrong shift, or an entry never deflated, still gives the right
+    /// answer within the 64-step cap, so only the count shows it.
+    #[test]
+    fn the_shifted_qr_deflates_in_a_handful_of_steps() {
+        let mut rng = SplitMix64(SEED);
+        let (mut most, mut total) = (0, 0);
+        for _ in 0..2000 {
+            let u = [0; 6].map(|_| rng.signed() * 10f64.powf(3.0 * rng.signed()));
+            let scale = u.iter().fold(0.0_f64, |m, x| m.max(x.abs()));
+            let u = u.map(|x| x / scale);
+            let mut t = [[u[0], u[1], u[2]], [u[1], u[3], u[4]], [u[2], u[4], u[5]]];
+            let mut v = householder(&mut t);
+            let steps = diagonalize_tridiagonal(&mut t, &mut v);
+            assert!(negligible(&mut t, 0, 1) || negligible(&mut t, 1, 2), "not deflated: {t:?}");
+            most = most.max(steps);
+            total += steps;
+        }
+        println!("QR steps: most {most}, mean {:.2}", total as f64 / 2000.0);
+        assert!(most <= 10, "the shifted QR took {most} steps (the most measured is 5)");
     }
 
     #[test]
