@@ -24,14 +24,16 @@ type M3 = [[f64; 3]; 3];
 const IDENTITY: M3 = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
 /// Safety stop; Wilkinson-shift QR converges in a handful of steps.
 const MAX_QR_STEPS: usize = 64;
-/// The rounding noise of an entry of the scaled matrix (largest entry about 1). The
-/// rotations update the whole matrix, each entry as a sum of products of entries up to 1,
-/// so an off-diagonal entry that has converged stays at a few `EPSILON` instead of falling to
-/// zero: 1.7 `EPSILON` in the slowest of `tests::the_shifted_qr_deflates_in_a_handful_of_steps`'
-/// matrices, where a test relative to its diagonal neighbours alone (one of them 2.6e-5)
-/// never passed, and the QR steps, shifted towards the eigenvalue already found, took 55
-/// steps to deflate the other entry. Setting such an entry to zero perturbs the matrix by
-/// its own rounding: the backward error the method has anyway.
+/// The rounding noise of an entry, relative to the matrix's Frobenius norm (which the
+/// rotations keep). The rotations update the whole matrix, each entry as a sum of products
+/// of entries, so an off-diagonal entry that has converged stays at about `EPSILON` times
+/// the norm instead of falling to zero: 1.2 `EPSILON` times it in the slowest of
+/// `tests::the_shifted_qr_deflates_in_a_handful_of_steps`' matrices, where the textbook test
+/// relative to its diagonal neighbours (one of them 2.6e-5) never passed, and the QR steps,
+/// shifted towards the eigenvalue already found, took 55 steps to deflate the other entry.
+/// Setting such an entry to zero perturbs the matrix by its own rounding: the backward
+/// error the method has anyway. (It subsumes the neighbours' test: `EPSILON (|t_ii| +
+/// |t_jj|)` is at most `sqrt(2) EPSILON` times the norm.)
 const NOISE: f64 = 4.0 * f64::EPSILON;
 
 /// Eigen-decomposition of the symmetric matrix `a` (only the upper triangle is
@@ -75,9 +77,10 @@ fn householder(t: &mut M3) -> M3 {
 /// Diagonalises the tridiagonal `t`, accumulating the rotations into `v`; returns the QR
 /// steps it took.
 fn diagonalize_tridiagonal(t: &mut M3, v: &mut M3) -> usize {
+    let floor = NOISE * t.iter().flatten().map(|x| x * x).sum::<f64>().sqrt();
     for steps in 0..MAX_QR_STEPS {
-        let top = negligible(t, 0, 1);
-        let bottom = negligible(t, 1, 2);
+        let top = negligible(t, 0, 1, floor);
+        let bottom = negligible(t, 1, 2, floor);
         match (top, bottom) {
             (true, true) => return steps,
             (true, false) => {
@@ -94,12 +97,10 @@ fn diagonalize_tridiagonal(t: &mut M3, v: &mut M3) -> usize {
     MAX_QR_STEPS
 }
 
-/// Whether the off-diagonal entry (i, j) is negligible beside its diagonal
-/// neighbours or at the rounding noise of the whole matrix, [`NOISE`] (it is then set to
-/// exactly zero). The matrix is scaled to a largest entry of about 1.
-fn negligible(t: &mut M3, i: usize, j: usize) -> bool {
-    let e = t[i][j].abs();
-    let small = e <= f64::EPSILON * (t[i][i].abs() + t[j][j].abs()) || e <= NOISE;
+/// Whether the off-diagonal entry (i, j) is at most `floor`, the matrix's rounding noise
+/// ([`NOISE`] times its norm); it is then set to exactly zero.
+fn negligible(t: &mut M3, i: usize, j: usize, floor: f64) -> bool {
+    let small = t[i][j].abs() <= floor;
     if small {
         t[i][j] = 0.0;
         t[j][i] = 0.0;
@@ -263,7 +264,7 @@ mod tests {
             let mut t = [[u[0], u[1], u[2]], [u[1], u[3], u[4]], [u[2], u[4], u[5]]];
             let mut v = householder(&mut t);
             let steps = diagonalize_tridiagonal(&mut t, &mut v);
-            assert!(negligible(&mut t, 0, 1) || negligible(&mut t, 1, 2), "not deflated: {t:?}");
+            assert!(t[0][1] == 0.0 || t[1][2] == 0.0, "not deflated: {t:?}");
             most = most.max(steps);
             total += steps;
         }
