@@ -110,15 +110,21 @@ fn negligible(t: &mut M3, i: usize, j: usize, floor: f64) -> bool {
 
 /// One implicit symmetric QR step with a Wilkinson shift on the tridiagonal `t`.
 fn qr_step(t: &mut M3, v: &mut M3) {
-    let (a, b, c) = (t[1][1], t[1][2], t[2][2]);
-    let d = 0.5 * (a - c);
-    let mu = c - b * b / (d + d.signum() * d.hypot(b));
+    let mu = wilkinson_shift(t[1][1], t[1][2], t[2][2]);
     let (cs, sn) = givens(t[0][0] - mu, t[0][1]);
     rotate(t, v, 0, 1, cs, sn);
     let (cs, sn) = givens(t[1][0], t[2][0]);
     rotate(t, v, 1, 2, cs, sn);
     t[0][2] = 0.0;
     t[2][0] = 0.0;
+}
+
+/// The Wilkinson shift of the trailing block `[a b; b c]`: its eigenvalue nearer `c` (the
+/// form without cancellation, Golub & Van Loan 8.3.4). `b` is not zero (the block would have
+/// been deflated).
+fn wilkinson_shift(a: f64, b: f64, c: f64) -> f64 {
+    let d = 0.5 * (a - c);
+    c - b * b / (d + d.signum() * d.hypot(b))
 }
 
 /// `(c, s)` with `[c -s; s c] [x; z] = [r; 0]`.
@@ -270,6 +276,27 @@ mod tests {
         }
         println!("QR steps: most {most}, mean {:.2}", total as f64 / 2000.0);
         assert!(most <= 10, "the shifted QR took {most} steps (the most measured is 5)");
+    }
+
+    /// The shift is the trailing block's eigenvalue nearer its corner: a root of the block's
+    /// characteristic polynomial `(a - mu)(c - mu) - b^2`, and no farther from `c` than the
+    /// other root. (A shift that is not the eigenvalue still converges, only more slowly, so
+    /// the step count above cannot tell most wrong shifts apart.)
+    #[test]
+    fn the_shift_is_the_trailing_blocks_eigenvalue_nearer_its_corner() {
+        let mut rng = SplitMix64(SEED ^ 0xB10C);
+        let mut blocks: Vec<[f64; 3]> = (0..2000).map(|_| [rng.signed(), rng.signed(), rng.signed()]).collect();
+        blocks.extend([[0.5, 1.0, 0.5], [0.0, 2.0, 0.0], [1.0, 1e-9, -1.0], [-1.0, 1e-9, 1.0], [0.3, -0.7, 0.3]]);
+        for [a, b, c] in blocks {
+            let mu = wilkinson_shift(a, b, c);
+            // The block's eigenvalues, by the mean and the half gap.
+            let (mean, half) = (0.5 * (a + c), (0.25 * (a - c) * (a - c) + b * b).sqrt());
+            let (lo, hi) = (mean - half, mean + half);
+            let nearer = if (lo - c).abs() < (hi - c).abs() { lo } else { hi };
+            let tie = ((lo - c).abs() - (hi - c).abs()).abs() <= 1e-12;
+            let err = if tie { (mu - lo).abs().min((mu - hi).abs()) } else { (mu - nearer).abs() };
+            assert!(err <= 1e-12, "block [{a} {b}; {b} {c}]: shift {mu}, eigenvalues {lo} and {hi}");
+        }
     }
 
     #[test]
