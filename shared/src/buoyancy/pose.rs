@@ -278,6 +278,37 @@ mod tests {
         assert!(matches!(t.degeneracy(), Some(Degeneracy::Collinear { count: 3, .. })), "{:?}", t.degeneracy());
     }
 
+    /// Heights of a billion times x: the fitted plane stands on end (its normal's z is about
+    /// 1e-9, under [`MIN_NORMAL_Z`]). The deck then takes the previous pose's tilt, and the
+    /// height that tilt's plane through the samples' centroid has under the ship; with no
+    /// previous pose (or a previous one on end) it stays level at the centroid's height.
+    #[test]
+    fn a_plane_on_end_keeps_the_previous_tilt_or_stays_level() {
+        let c = test_class();
+        let draft = c.equilibrium_draft();
+        // The centroid is (0, 0.6, 0); the ship stands off it.
+        let points: Vec<Vec3> =
+            [[-10.0, -3.0], [10.0, -3.0], [-10.0, 3.0], [10.0, 3.0], [0.0, 6.0]].map(|[x, y]| [x, y, 1e9 * x]).to_vec();
+        let (x, y, heading) = (2.0, -1.0, 0.3);
+        let level = target_pose_from_points(&c, x, y, heading, &points, None);
+        let fit = level.fit.expect("five points in general position fit");
+        assert!(fit.normal[2].abs() < MIN_NORMAL_Z, "not on end: {:?}", fit.normal);
+        assert!(level.pose.pitch.abs() < 1e-12 && level.pose.roll.abs() < 1e-12, "{:?}", level.pose);
+        assert!((level.pose.position[2] + draft).abs() < 1e-3, "height {}", level.pose.position[2]);
+
+        let previous = Pose { position: [x, y, -draft], heading, pitch: 0.1, roll: -0.05 };
+        let t = target_pose_from_points(&c, x, y, heading, &points, Some(&previous));
+        assert!((t.pose.pitch - 0.1).abs() < 1e-12 && (t.pose.roll + 0.05).abs() < 1e-12, "{:?}", t.pose);
+        let n = previous.up();
+        let want = fit.centroid[2] - (n[0] * (x - fit.centroid[0]) + n[1] * (y - fit.centroid[1])) / n[2] - draft;
+        assert!((t.pose.position[2] - want).abs() < 1e-9, "height {}, want {want}", t.pose.position[2]);
+        assert!((want + draft).abs() > 0.05, "the test needs the ship off the centroid: {want}");
+
+        let on_end = Pose { pitch: 0.5 * std::f64::consts::PI, ..previous };
+        let t = target_pose_from_points(&c, x, y, heading, &points, Some(&on_end));
+        assert!(t.pose.pitch.abs() < 1e-12 && t.pose.roll.abs() < 1e-12, "{:?}", t.pose);
+    }
+
     #[test]
     fn wrap_angle_range() {
         use std::f64::consts::PI;
