@@ -254,28 +254,33 @@ mod tests {
     }
 
     /// The module's claim: Wilkinson-shift QR deflates in a handful of steps (its convergence
-    /// is cubic). Over these 2,000 random matrices, scaled as `symmetric_eigen3` scales them,
-    /// the most steps taken is 5, the mean 2.56; the bound is twice the most. Before
-    /// [`NOISE`] the most was 55 (mean 2.85): an entry converged to rounding noise was never
-    /// called negligible. A wrong shift, or an entry never deflated, still gives the right
+    /// is cubic). Over 2,000 random matrices of graded entries and 2,000 of even ones, scaled
+    /// as `symmetric_eigen3` scales them, the most steps taken is 5 in each (means 2.56 and
+    /// 3.56); the bound is twice the most. Before [`NOISE`] the graded ones took up to 55
+    /// (mean 2.85): an entry converged to rounding noise was never called negligible. A floor
+    /// of `NOISE` divided by the norm instead of times it passes the graded ones (their norm
+    /// is near 1) and takes 54 steps on the even ones. A wrong shift, or an entry never deflated, still gives the right
     /// answer within the 64-step cap, so only the count shows it.
     #[test]
     fn the_shifted_qr_deflates_in_a_handful_of_steps() {
         let mut rng = SplitMix64(SEED);
-        let (mut most, mut total) = (0, 0);
-        for _ in 0..2000 {
-            let u = [0; 6].map(|_| rng.signed() * 10f64.powf(3.0 * rng.signed()));
-            let scale = u.iter().fold(0.0_f64, |m, x| m.max(x.abs()));
-            let u = u.map(|x| x / scale);
-            let mut t = [[u[0], u[1], u[2]], [u[1], u[3], u[4]], [u[2], u[4], u[5]]];
-            let mut v = householder(&mut t);
-            let steps = diagonalize_tridiagonal(&mut t, &mut v);
-            assert!(t[0][1] == 0.0 || t[1][2] == 0.0, "not deflated: {t:?}");
-            most = most.max(steps);
-            total += steps;
+        // Graded entries (magnitudes over six decades) and even ones (all in [-1, 1]).
+        for (grade, name) in [(3.0, "graded"), (0.0, "even")] {
+            let (mut most, mut total) = (0, 0);
+            for _ in 0..2000 {
+                let u = [0; 6].map(|_| rng.signed() * 10f64.powf(grade * rng.signed()));
+                let scale = u.iter().fold(0.0_f64, |m, x| m.max(x.abs()));
+                let u = u.map(|x| x / scale);
+                let mut t = [[u[0], u[1], u[2]], [u[1], u[3], u[4]], [u[2], u[4], u[5]]];
+                let mut v = householder(&mut t);
+                let steps = diagonalize_tridiagonal(&mut t, &mut v);
+                assert!(t[0][1] == 0.0 || t[1][2] == 0.0, "not deflated: {t:?}");
+                most = most.max(steps);
+                total += steps;
+            }
+            println!("QR steps, {name}: most {most}, mean {:.2}", total as f64 / 2000.0);
+            assert!(most <= 10, "{name}: the shifted QR took {most} steps (the most measured is 5)");
         }
-        println!("QR steps: most {most}, mean {:.2}", total as f64 / 2000.0);
-        assert!(most <= 10, "the shifted QR took {most} steps (the most measured is 5)");
     }
 
     /// The shift is the trailing block's eigenvalue nearer its corner: a root of the block's
