@@ -120,7 +120,7 @@ fn qr_step(t: &mut M3, v: &mut M3) {
 }
 
 /// The Wilkinson shift of the trailing block `[a b; b c]`: its eigenvalue nearer `c` (the
-/// form without cancellation, Golub & Van Loan 8.3.4). `b` is not zero (the block would have
+/// form without cancellation, as in Golub & Van Loan). `b` is not zero (the block would have
 /// been deflated).
 fn wilkinson_shift(a: f64, b: f64, c: f64) -> f64 {
     let d = 0.5 * (a - c);
