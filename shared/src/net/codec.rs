@@ -149,6 +149,21 @@ mod tests {
         assert!(matches!(err, CodecError::MessageTooLarge { .. }));
     }
 
+    /// The limit is 64 KiB exactly: a message of that many bytes encodes, one byte more does
+    /// not, and an input one byte over is refused before decoding. (A `Vec<u8>` of `n` bytes
+    /// is `n` bytes and a varint length, 3 bytes for `n` from 251 to 65,535.)
+    #[test]
+    fn a_message_of_exactly_the_limit_encodes_and_one_byte_more_does_not() {
+        let bytes = encode(&vec![7u8; MAX_MESSAGE_BYTES - 3]).expect("a message of the limit encodes");
+        assert_eq!(bytes.len(), 65_536);
+        assert!(encode(&vec![7u8; MAX_MESSAGE_BYTES - 2]).is_err(), "one byte over encoded");
+        let small = encode(&vec![7u8; 60_000]).unwrap();
+        assert_eq!(decode::<Vec<u8>>(&small).unwrap().len(), 60_000);
+        let mut over = bytes;
+        over.push(0);
+        assert!(matches!(decode::<Vec<u8>>(&over), Err(CodecError::InputTooLong { len: 65_537, max: 65_536 })));
+    }
+
     /// Varint length prefix `0xFD` + u64 little endian.
     fn huge_len_prefix(len: u64) -> Vec<u8> {
         let mut v = vec![7u8, 0xFD];

@@ -214,6 +214,54 @@ mod tests {
         assert!((buf.sample(1, 3 * TICK + TICK / 2).unwrap().position[0] - 35.0).abs() < 1e-9);
     }
 
+    /// Every field between two states a quarter of the way, and the ends held outside
+    /// [0, 1]: position, velocity and sea height linear, the three angles along the short arc.
+    #[test]
+    fn every_field_is_interpolated_and_the_ends_are_held() {
+        let a = ShipState {
+            id: 7,
+            position: [1.0, -2.0, 0.5],
+            velocity: [4.0, -8.0, 0.25],
+            heading: 0.5,
+            pitch: -0.04,
+            roll: 0.1,
+            sea_height_m: 0.3,
+        };
+        let b = ShipState {
+            id: 7,
+            position: [5.0, 2.0, -0.5],
+            velocity: [0.0, 8.0, -0.75],
+            heading: 1.5,
+            pitch: 0.08,
+            roll: -0.1,
+            sea_height_m: -0.5,
+        };
+        let q = lerp(&a, &b, 0.25);
+        let near = |x: f64, want: f64, what: &str| assert!((x - want).abs() < 1e-6, "{what}: {x}, want {want}");
+        for (i, want) in [2.0, -1.0, 0.25].into_iter().enumerate() {
+            near(q.position[i], want, "position");
+        }
+        for (i, want) in [3.0, -4.0, 0.0].into_iter().enumerate() {
+            near(f64::from(q.velocity[i]), want, "velocity");
+        }
+        near(f64::from(q.heading), 0.75, "heading");
+        near(f64::from(q.pitch), -0.01, "pitch");
+        near(f64::from(q.roll), 0.05, "roll");
+        near(q.sea_height_m, 0.1, "sea height");
+        assert_eq!(q.id, 7);
+        assert_eq!(lerp(&a, &b, -3.0), a);
+        assert_eq!(lerp(&a, &b, 7.0), b);
+        // Extrapolated a half tick along every axis of the velocity.
+        let mut buf = InterpBuffer::new(TICK);
+        assert!(buf.is_empty() && !buf.holds(0));
+        assert!(buf.push(Snapshot { tick: 0, server_time_us: 0, ships: vec![a] }));
+        assert!(!buf.is_empty() && buf.holds(0) && !buf.holds(TICK));
+        let x = buf.sample(7, TICK / 2).unwrap();
+        for (i, want) in [1.1, -2.2, 0.50625].into_iter().enumerate() {
+            near(x.position[i], want, "extrapolated position");
+        }
+    }
+
     #[test]
     fn out_of_order_duplicate_and_capacity() {
         let mut buf = buffer(&[2, 0, 1]);
