@@ -39,23 +39,34 @@ const NOISE: f64 = 4.0 * f64::EPSILON;
 /// Eigen-decomposition of the symmetric matrix `a` (only the upper triangle is
 /// read). Returns `None` if an entry is not finite.
 pub fn symmetric_eigen3(a: &M3) -> Option<SymmetricEigen3> {
+    let (mut t, scale) = scaled(a)?;
+    if scale == 0.0 {
+        return Some(SymmetricEigen3 { values: [0.0; 3], vectors: IDENTITY });
+    }
+    let mut v = householder(&mut t);
+    diagonalize_tridiagonal(&mut t, &mut v);
+    Some(sorted([t[0][0] * scale, t[1][1] * scale, t[2][2] * scale], &v))
+}
+
+/// The symmetric matrix of `a`'s upper triangle divided by its largest entry, and that
+/// entry's magnitude (0 for the zero matrix, which is returned as it is); `None` if an entry
+/// is not finite.
+fn scaled(a: &M3) -> Option<(M3, f64)> {
     let upper = [a[0][0], a[0][1], a[0][2], a[1][1], a[1][2], a[2][2]];
     if upper.iter().any(|x| !x.is_finite()) {
         return None;
     }
     let scale = upper.iter().fold(0.0_f64, |m, x| m.max(x.abs()));
     if scale == 0.0 {
-        return Some(SymmetricEigen3 { values: [0.0; 3], vectors: IDENTITY });
+        return Some((*a, 0.0));
     }
     let s = |x: f64| x / scale;
-    let mut t = [
+    let t = [
         [s(a[0][0]), s(a[0][1]), s(a[0][2])],
         [s(a[0][1]), s(a[1][1]), s(a[1][2])],
         [s(a[0][2]), s(a[1][2]), s(a[2][2])],
     ];
-    let mut v = householder(&mut t);
-    let _qr_steps = diagonalize_tridiagonal(&mut t, &mut v);
-    Some(sorted([t[0][0] * scale, t[1][1] * scale, t[2][2] * scale], &v))
+    Some((t, scale))
 }
 
 /// Replaces `t` by `H t H` (tridiagonal) and returns `H`, a reflection in the (1, 2)
@@ -259,8 +270,9 @@ mod tests {
     /// 3.56); the bound is twice the most. Before [`NOISE`] the graded ones took up to 55
     /// (mean 2.85): an entry converged to rounding noise was never called negligible. A floor
     /// of `NOISE` divided by the norm instead of times it passes the graded ones (their norm
-    /// is near 1) and takes 54 steps on the even ones. A wrong shift, or an entry never deflated, still gives the right
-    /// answer within the 64-step cap, so only the count shows it.
+    /// is near 1) and takes 54 steps on the even ones. A wrong shift, or an entry never
+    /// deflated, still gives the right answer within the 64-step cap, so only the count shows
+    /// it.
     #[test]
     fn the_shifted_qr_deflates_in_a_handful_of_steps() {
         let mut rng = SplitMix64(SEED);
@@ -269,9 +281,8 @@ mod tests {
             let (mut most, mut total) = (0, 0);
             for _ in 0..2000 {
                 let u = [0; 6].map(|_| rng.signed() * 10f64.powf(grade * rng.signed()));
-                let scale = u.iter().fold(0.0_f64, |m, x| m.max(x.abs()));
-                let u = u.map(|x| x / scale);
-                let mut t = [[u[0], u[1], u[2]], [u[1], u[3], u[4]], [u[2], u[4], u[5]]];
+                let a = [[u[0], u[1], u[2]], [u[1], u[3], u[4]], [u[2], u[4], u[5]]];
+                let (mut t, _) = scaled(&a).expect("finite");
                 let mut v = householder(&mut t);
                 let steps = diagonalize_tridiagonal(&mut t, &mut v);
                 assert!(t[0][1] == 0.0 || t[1][2] == 0.0, "not deflated: {t:?}");
