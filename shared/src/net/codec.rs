@@ -3,9 +3,17 @@
 //! Every message is one bincode-2 encoding (standard config: little endian,
 //! varint integers) of a serde type. Decoding is bounded: input longer than
 //! [`MAX_MESSAGE_BYTES`] is rejected before any work, the bincode decoder runs
-//! with the same byte limit (so a length prefix claiming a huge `String`
-//! fails with [`CodecError::LimitExceeded`] instead of allocating), and bytes
-//! left after the value are an error. Decoding never panics on any input.
+//! with a byte budget of [`DECODE_BUDGET_BYTES`] (so a length prefix claiming a
+//! huge `String` fails with [`CodecError::LimitExceeded`] instead of
+//! allocating), and bytes left after the value are an error. Decoding never
+//! panics on any input, and every message [`encode`] accepts decodes.
+//!
+//! The budget is not the wire limit because bincode does not count wire bytes
+//! against it: it counts every integer at its full width (a `u64` that is one
+//! varint byte on the wire costs 8, a `u128` 16) and a string or byte buffer at
+//! its length. No value costs more than 16 budget bytes per wire byte, so a
+//! budget of 16 times the wire limit refuses nothing that fits on the wire, and
+//! still bounds what one hostile length prefix can allocate (1 MiB).
 
 use bincode::config::{Configuration, Limit, LittleEndian, Varint};
 use bincode::error::DecodeError;
@@ -61,16 +69,25 @@ pub enum CodecError {
     },
 }
 
-type WireConfig = Configuration<LittleEndian, Varint, Limit<MAX_MESSAGE_BYTES>>;
+/// The decoder's budget, in bytes it may claim while decoding one message (see the module
+/// docs): 16 times [`MAX_MESSAGE_BYTES`], the most a message of that many wire bytes claims.
+pub const DECODE_BUDGET_BYTES: usize = 16 * MAX_MESSAGE_BYTES;
 
-fn config() -> WireConfig {
-    bincode::config::standard().with_limit::<MAX_MESSAGE_BYTES>()
+type EncodeConfig = Configuration<LittleEndian, Varint>;
+type DecodeConfig = Configuration<LittleEndian, Varint, Limit<DECODE_BUDGET_BYTES>>;
+
+fn encode_config() -> EncodeConfig {
+    bincode::config::standard()
+}
+
+fn decode_config() -> DecodeConfig {
+    bincode::config::standard().with_limit::<DECODE_BUDGET_BYTES>()
 }
 
 /// Encodes `msg`; fails if the encoding exceeds [`MAX_MESSAGE_BYTES`].
 pub fn encode<T: Serialize>(msg: &T) -> Result<Vec<u8>, CodecError> {
-    let bytes =
-        bincode::serde::encode_to_vec(msg, config()).map_err(|e| CodecError::Encode { reason: e.to_string() })?;
+    let bytes = bincode::serde::encode_to_vec(msg, encode_config())
+        .map_err(|e| CodecError::Encode { reason: e.to_string() })?;
     if bytes.len() > MAX_MESSAGE_BYTES {
         return Err(CodecError::MessageTooLarge { len: bytes.len(), max: MAX_MESSAGE_BYTES });
     }
@@ -82,7 +99,7 @@ pub fn decode<T: DeserializeOwned>(bytes: &[u8]) -> Result<T, CodecError> {
     if bytes.len() > MAX_MESSAGE_BYTES {
         return Err(CodecError::InputTooLong { len: bytes.len(), max: MAX_MESSAGE_BYTES });
     }
-    let (value, read) = bincode::serde::decode_from_slice::<T, _>(bytes, config()).map_err(map_decode_error)?;
+    let (value, read) = bincode::serde::decode_from_slice::<T, _>(bytes, decode_config()).map_err(map_decode_error)?;
     match bytes.len().saturating_sub(read) {
         0 => Ok(value),
         extra => Err(CodecError::TrailingBytes { extra }),
@@ -157,11 +174,36 @@ mod tests {
         let bytes = encode(&vec![7u8; MAX_MESSAGE_BYTES - 3]).expect("a message of the limit encodes");
         assert_eq!(bytes.len(), 65_536);
         assert!(encode(&vec![7u8; MAX_MESSAGE_BYTES - 2]).is_err(), "one byte over encoded");
-        let small = encode(&vec![7u8; 60_000]).unwrap();
-        assert_eq!(decode::<Vec<u8>>(&small).unwrap().len(), 60_000);
+        assert_eq!(decode::<Vec<u8>>(&bytes).expect("a message of the limit decodes").len(), MAX_MESSAGE_BYTES - 3);
         let mut over = bytes;
         over.push(0);
         assert!(matches!(decode::<Vec<u8>>(&over), Err(CodecError::InputTooLong { len: 65_537, max: 65_536 })));
+    }
+
+    /// Every message that encodes decodes, however its integers are packed: a wire limit's
+    /// worth of one-byte varints costs the decoder 8 budget bytes each as `u64` and 16 as
+    /// `u128`, the most any value costs (a budget of the wire limit refused these; one of
+    /// 15 times it refuses the `u128`s).
+    #[test]
+    fn every_message_that_encodes_decodes_even_all_small_integers() {
+        let n = MAX_MESSAGE_BYTES - 3;
+        let words = encode(&vec![1u64; n]).expect("encodes");
+        assert_eq!(words.len(), MAX_MESSAGE_BYTES);
+        assert_eq!(decode::<Vec<u64>>(&words).expect("a limit of small u64s decodes"), vec![1u64; n]);
+        let wide = encode(&vec![1u128; n]).expect("encodes");
+        assert_eq!(wide.len(), MAX_MESSAGE_BYTES);
+        assert_eq!(decode::<Vec<u128>>(&wide).expect("a limit of small u128s decodes"), vec![1u128; n]);
+    }
+
+    /// A string's length prefix is held to the budget, not to the input: a claim over the
+    /// budget is refused before allocating, and one within it (at most 1 MiB) runs out of
+    /// input.
+    #[test]
+    fn a_string_longer_than_the_budget_is_refused_and_one_within_it_runs_out_of_input() {
+        let err = decode::<Sample>(&huge_len_prefix(DECODE_BUDGET_BYTES as u64)).unwrap_err();
+        assert_eq!(err, CodecError::LimitExceeded, "a claim of the whole budget (the id took 4) was allowed");
+        let err = decode::<Sample>(&huge_len_prefix(DECODE_BUDGET_BYTES as u64 - 12)).unwrap_err();
+        assert_eq!(err, CodecError::Truncated, "a claim within the budget was refused");
     }
 
     /// Varint length prefix `0xFD` + u64 little endian.
