@@ -153,3 +153,18 @@ fn decode_checked_rejects_hostile_nan() {
     let err = decode_checked::<ClientMessage>(&bytes[..2]).unwrap_err();
     assert!(matches!(err, ProtocolError::Codec(_)));
 }
+
+/// The largest `ShipClasses` event the server sends (a chunk of `MAX_SHIPS` ships, with
+/// names as long as the fleet's) encodes within the limit and decodes. Before the decoder
+/// had a budget of its own it encoded (45 KB) and failed to decode: each entry's id and
+/// name length cost the decoder 12 bytes for 4 on the wire.
+#[test]
+fn the_largest_ship_classes_event_decodes() {
+    let ships: Vec<ShipClassOf> =
+        (0..MAX_SHIPS as u32).map(|i| ShipClassOf { id: 60_000 + i, class: "frigate".to_string() }).collect();
+    let msg = ServerMessage::Event(Event::ShipClasses { ships });
+    let bytes = encode(&msg).expect("a chunk of MAX_SHIPS encodes");
+    assert!(bytes.len() > 40_000, "{} bytes: not the case that failed", bytes.len());
+    let back: ServerMessage = decode_checked(&bytes).expect("a chunk of MAX_SHIPS decodes and validates");
+    assert_eq!(back, msg);
+}
