@@ -161,6 +161,10 @@ mod tests {
         assert!((s.position[0] - 15.0).abs() < 1e-9);
         assert!((s.heading - 0.15).abs() < 1e-6);
         assert_eq!(buf.render_time_us(100_000), Some(0));
+        assert_eq!(buf.render_time_us(30_000), Some(70_000), "the newest time less the delay");
+        assert_eq!(buf.render_time_us(i64::MAX), Some(100_000 - i64::MAX), "a huge delay goes back past the epoch");
+        assert_eq!(buf.render_time_us(i64::MIN), Some(i64::MAX), "a hostile delay saturates");
+        assert_eq!(InterpBuffer::new(TICK).render_time_us(0), None, "an empty buffer has no render time");
     }
 
     #[test]
