@@ -369,6 +369,82 @@ mod tests {
         assert!(extreme.is_err());
     }
 
+    /// Each check of an exchange takes its limit and refuses one microsecond past it: no
+    /// processing and no delay, a delay or a processing time of 10 s, an offset of 2^52 us
+    /// either way.
+    #[test]
+    fn an_exchange_at_each_limit_is_taken_and_one_past_it_refused() {
+        let ok = |t: [i64; 4]| ClockSample::from_exchange(t[0], t[1], t[2], t[3]);
+        assert_eq!(ok([0, 7, 7, 0]).map(|s| (s.delay_us, s.offset_us)), Ok((0, 7.0)), "no delay, no processing");
+        assert_eq!(ok([0, 7, 6, 0]), Err(ClockError::ServerTimeReversed));
+        assert_eq!(ok([0, 7, 8, 0]), Err(ClockError::NegativeDelay { delay_us: -1 }));
+        assert_eq!(ok([0, 0, 0, 10_000_000]).map(|s| s.delay_us), Ok(10_000_000));
+        assert_eq!(ok([0, 0, 0, 10_000_001]), Err(ClockError::DelayTooLarge));
+        assert_eq!(ok([0, 0, 10_000_000, 10_000_000]).map(|s| s.delay_us), Ok(0), "10 s of processing");
+        assert_eq!(ok([0, 0, 10_000_001, 10_000_001]), Err(ClockError::DelayTooLarge));
+        let far = 1i64 << 52;
+        assert_eq!(ok([0, far, far, 0]).map(|s| s.offset_us), Ok(far as f64));
+        assert_eq!(ok([0, -far, -far, 0]).map(|s| s.offset_us), Ok(-far as f64));
+        assert_eq!(ok([0, far + 1, far + 1, 0]), Err(ClockError::OffsetTooLarge));
+        assert_eq!(ok([0, -far - 1, -far, 1]), Err(ClockError::OffsetTooLarge));
+        // The local time is the midpoint of send and receive, rounded toward the send, and
+        // exact at the top of the clock.
+        assert_eq!(ok([0, 0, 0, 101]).map(|s| s.local_us), Ok(50));
+        let top = i64::MAX - 100;
+        assert_eq!(ok([top, top, top, i64::MAX]).map(|s| (s.local_us, s.offset_us)), Ok((i64::MAX - 50, -50.0)));
+    }
+
+    /// The slew moves the applied offset by 500 us a second of local time at most, never
+    /// past its target, and not at all when local time does not advance.
+    #[test]
+    fn the_slew_is_500_ppm_and_stops_at_its_target() {
+        let a = Applied { local_us: 1_000_000, offset_us: 0.0, served_us: 7 };
+        assert_eq!(slew(a, 2_000_000, 1_000.0).offset_us, 500.0);
+        assert_eq!(slew(a, 2_000_000, -1_000.0).offset_us, -500.0);
+        assert_eq!(slew(a, 2_000_000, 120.0).offset_us, 120.0, "within the budget: the target");
+        assert_eq!(slew(a, 5_000_000, 1_000.0).offset_us, 1_000.0, "four seconds: all of it");
+        for back in [1_000_000, 0, i64::MIN] {
+            assert_eq!(slew(a, back, 1_000.0), a, "local time {back}");
+        }
+        let b = slew(a, 2_000_000, 1_000.0);
+        assert_eq!((b.local_us, b.served_us), (2_000_000, 7));
+    }
+
+    /// Once locked the served time slews: an estimate that jumps by 10 ms is served 500 us
+    /// a second closer, and the served time never goes back; before the lock it steps.
+    #[test]
+    fn a_locked_clock_slews_toward_a_new_estimate_and_never_goes_back() {
+        let mut sync = ClockSync::new();
+        // Eight exchanges of 1 ms each way against a server 5 ms ahead.
+        for i in 0..8i64 {
+            let t0 = i * 100_000;
+            sync.add_sample(ClockSample::from_exchange(t0, t0 + 6_000, t0 + 6_000, t0 + 2_000).unwrap()).unwrap();
+            assert_eq!(sync.locked(), i == 7, "after {} samples", i + 1);
+        }
+        assert_eq!(sync.server_time(1_000_000), Some(1_005_000));
+        let parts = sync.uncertainty_parts().unwrap();
+        assert_eq!((parts.asymmetry_us, parts.spread_us, parts.slew_gap_us), (1_000.0, 0.0, 0.0));
+        // The server's clock steps 10 ms back (less than an offset step, 15 ms): once a
+        // window of samples says so, so does the estimate.
+        for i in 8..72i64 {
+            let t0 = i * 100_000;
+            sync.add_sample(ClockSample::from_exchange(t0, t0 - 4_000, t0 - 4_000, t0 + 2_000).unwrap()).unwrap();
+        }
+        assert_eq!(sync.offset_us(7_300_000), Some(-5_000.0), "the estimate follows a window of new samples");
+        // 6.3 s after the last serving the served offset is 6.3 x 500 us lower, and the
+        // rest of the way is in the bound.
+        let served = sync.server_time(7_300_000).unwrap();
+        assert_eq!(served, 7_300_000 + 5_000 - 3_150);
+        assert_eq!(sync.uncertainty_parts().unwrap().slew_gap_us, 6_850.0);
+        let mut last = served;
+        for local in (7_300_000..7_400_000).step_by(1_000) {
+            let t = sync.server_time(local).unwrap();
+            assert!(t >= last, "served {t} after {last}");
+            last = t;
+        }
+        assert!(sync.server_time(1_000_000).unwrap() >= last, "an earlier local time is not served earlier");
+    }
+
     #[test]
     fn no_time_before_first_sample_and_duplicates_rejected() {
         let mut sync = ClockSync::new();

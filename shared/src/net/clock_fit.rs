@@ -159,9 +159,11 @@ mod tests {
         assert_eq!((MIN_DRIFT_POINTS, MIN_DRIFT_SPAN_US), (6, 20_000_000));
         h.pop_front();
         assert_eq!(fit_drift(&h), None, "five points");
-        let mut short = line(0, 1e-5);
-        short.back_mut().unwrap().local_us -= 5 * T - MIN_DRIFT_SPAN_US + 1;
-        assert_eq!(fit_drift(&short), None, "a span 1 us short");
+        for origin in [0, 1 << 40, -(1 << 40)] {
+            let mut short = line(origin, 1e-5);
+            short.back_mut().unwrap().local_us -= 5 * T - MIN_DRIFT_SPAN_US + 1;
+            assert_eq!(fit_drift(&short), None, "a span 1 us short, from {origin} us");
+        }
         let mut more = line(0, 1e-5);
         more.push_back(s(20_000_000, 250.0 + 200.0, 900));
         assert!(fit_drift(&more).is_some(), "seven points");
