@@ -445,6 +445,36 @@ mod tests {
         assert!(sync.server_time(1_000_000).unwrap() >= last, "an earlier local time is not served earlier");
     }
 
+    /// A server clock 50 ppm fast, 40 s of pings 100 ms apart with legs of 1 to 1.5 ms
+    /// (jittered, so the low-delay samples disagree a little): the drift is fitted, the
+    /// offset is carried along it, and the bound is its three parts summed, each of them
+    /// non-zero here.
+    #[test]
+    fn a_drifting_clock_is_fitted_and_its_bound_is_the_sum_of_its_parts() {
+        let server = |local: i64| local + 1_000_000 + local / 20_000; // 50 ppm
+        let mut sync = ClockSync::new();
+        let mut served_early = None;
+        for i in 0..400i64 {
+            let t0 = i * 100_000;
+            let (up, down) = (1_000 + (i * 37) % 500, 1_000 + (i * 91) % 500);
+            let t1 = server(t0 + up);
+            sync.add_sample(ClockSample::from_exchange(t0, t1, t1, t0 + up + down).unwrap()).unwrap();
+            if i == 50 {
+                served_early = sync.server_time(t0 + up + down);
+            }
+        }
+        assert!(served_early.is_some());
+        assert!((sync.drift_ppm() - 50.0).abs() < 1.0, "drift {} ppm", sync.drift_ppm());
+        let (now, later) = (40_000_000, 50_000_000);
+        let gained = sync.offset_us(later).unwrap() - sync.offset_us(now).unwrap();
+        assert!((gained - 500.0).abs() < 10.0, "10 s at 50 ppm gained {gained} us");
+        assert!((sync.offset_us(now).unwrap() - (server(now) - now) as f64).abs() < 300.0);
+        let p = sync.uncertainty_parts().unwrap();
+        assert!(p.asymmetry_us >= 1_000.0 && p.spread_us > 0.0 && p.slew_gap_us > 0.0, "{p:?}");
+        assert_eq!(p.total_us(), p.asymmetry_us + p.spread_us + p.slew_gap_us);
+        assert_eq!(sync.uncertainty_us(), Some(p.total_us()));
+    }
+
     #[test]
     fn no_time_before_first_sample_and_duplicates_rejected() {
         let mut sync = ClockSync::new();
