@@ -475,6 +475,23 @@ mod tests {
         assert_eq!(sync.uncertainty_us(), Some(p.total_us()));
     }
 
+    /// A steady drift is not an offset step: a server clock 300 ppm fast pinged every 5 s
+    /// moves 12 ms between blocks (40 s apart), and none along the fitted drift, so the
+    /// history grows to its bound and the drift stays fitted. (Predicting against the drift
+    /// would miss by 24 ms, past the step threshold of 15 ms, and clear it.)
+    #[test]
+    fn a_steady_drift_is_not_taken_for_a_step() {
+        let server = |local: i64| local + 1_000_000 + local * 3 / 10_000; // 300 ppm
+        let mut sync = ClockSync::new();
+        for i in 0..(HISTORY as i64 + 40) * BLOCK as i64 {
+            let t0 = i * 5_000_000;
+            let t1 = server(t0 + 1_000);
+            sync.add_sample(ClockSample::from_exchange(t0, t1, t1, t0 + 2_000).unwrap()).unwrap();
+        }
+        assert_eq!(sync.history.len(), HISTORY, "the history was cleared");
+        assert!((sync.drift_ppm() - 300.0).abs() < 1.0, "drift {} ppm", sync.drift_ppm());
+    }
+
     #[test]
     fn no_time_before_first_sample_and_duplicates_rejected() {
         let mut sync = ClockSync::new();
