@@ -475,21 +475,35 @@ mod tests {
         assert_eq!(sync.uncertainty_us(), Some(p.total_us()));
     }
 
-    /// A steady drift is not an offset step: a server clock 300 ppm fast pinged every 5 s
-    /// moves 12 ms between blocks (40 s apart), and none along the fitted drift, so the
-    /// history grows to its bound and the drift stays fitted. (Predicting against the drift
-    /// would miss by 24 ms, past the step threshold of 15 ms, and clear it.)
+    /// A steady drift is not an offset step, and a step is. A server clock 375 ppm fast,
+    /// pinged every second and then every 6 s, moves 18 ms between the later blocks (48 s
+    /// apart), past the step threshold of 15 ms, and none along the drift fitted from the
+    /// earlier ones: the history grows to its bound and the drift stays fitted. Then the
+    /// server's clock steps 20 ms, and the next block starts the history again.
     #[test]
-    fn a_steady_drift_is_not_taken_for_a_step() {
-        let server = |local: i64| local + 1_000_000 + local * 3 / 10_000; // 300 ppm
+    fn a_steady_drift_is_not_taken_for_a_step_and_a_step_is() {
+        let step = std::cell::Cell::new(0);
+        let server = |local: i64| local + 1_000_000 + local * 375 / 1_000_000 + step.get();
         let mut sync = ClockSync::new();
-        for i in 0..(HISTORY as i64 + 40) * BLOCK as i64 {
-            let t0 = i * 5_000_000;
+        let mut t0 = 0;
+        let mut ping = |sync: &mut ClockSync, every: i64| {
+            t0 += every;
             let t1 = server(t0 + 1_000);
             sync.add_sample(ClockSample::from_exchange(t0, t1, t1, t0 + 2_000).unwrap()).unwrap();
+        };
+        for _ in 0..100 * BLOCK {
+            ping(&mut sync, 1_000_000);
+        }
+        for _ in 0..40 * BLOCK {
+            ping(&mut sync, 6_000_000);
         }
         assert_eq!(sync.history.len(), HISTORY, "the history was cleared");
-        assert!((sync.drift_ppm() - 300.0).abs() < 1.0, "drift {} ppm", sync.drift_ppm());
+        assert!((sync.drift_ppm() - 375.0).abs() < 1.0, "drift {} ppm", sync.drift_ppm());
+        step.set(20_000);
+        for _ in 0..BLOCK {
+            ping(&mut sync, 1_000_000);
+        }
+        assert_eq!(sync.history.len(), 1, "a step of 20 ms was fitted as drift");
     }
 
     #[test]
