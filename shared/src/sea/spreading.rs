@@ -201,4 +201,84 @@ mod tests {
         assert!(sharp.validate().is_ok());
         assert_eq!(Spreading::Cos2s { s: 5.0, swell: 2.0 }.validate(), Err(("swell", 2.0)));
     }
+
+    fn close(got: f64, want: f64) -> bool {
+        (got - want).abs() <= 1e-6 * want.abs()
+    }
+
+    /// The exponents are the published ones: Hasselmann et al. (1980) below the peak,
+    /// `6.97 (w/wp)^4.06`, and at and above it `9.77 (w/wp)^mu` with
+    /// `mu = -2.33 - 1.45 (U10/cp - 1.17)`; the swell term `16 tanh(wp/w) swell^2`. The
+    /// values were worked from the formulas apart from this code (Python, doubles), for
+    /// wp = 1 rad/s and U10 = 10 m/s (cp = 9.81 m/s, so mu = -2.11158).
+    #[test]
+    fn the_exponents_are_the_published_ones() {
+        let h = Spreading::Hasselmann { swell: 0.0 };
+        let s = |m: Spreading, r: f64| m.exponent(r, 1.0, 10.0).unwrap();
+        assert!(close(s(h, 0.5), 0.417_879_4), "{}", s(h, 0.5));
+        assert!(close(s(h, 2.0), 2.260_708_5), "{}", s(h, 2.0));
+        assert_eq!(s(h, 1.0), 9.77, "the peak takes the upper branch");
+        // A stronger wind (U10 / cp = 2) widens the short waves less: mu = -2.33 - 1.45 x 0.83.
+        assert!(close(h.exponent(2.0, 1.0, 19.62).unwrap(), 9.77 * 2f64.powf(-2.33 - 1.45 * 0.83)));
+        assert!(close(s(Spreading::Cos2s { s: 5.0, swell: 0.5 }, 2.0), 6.848_468_6));
+        assert!(close(s(Spreading::Hasselmann { swell: 1.0 }, 0.5), 0.417_879_4 + 16.0 * 2f64.tanh()));
+        assert_eq!(Spreading::DonelanBanner.exponent(1.0, 1.0, 10.0), None);
+    }
+
+    /// Donelan, Hamilton and Hui's `beta` in its three ranges (the fit held at its lowest
+    /// ratio, 0.56, below it), worked as above; at `theta = 0` the density is
+    /// `beta / (2 tanh(beta pi))`.
+    #[test]
+    fn donelan_banner_is_the_published_fit() {
+        for (r, want) in [
+            (0.3, 1.228_244_8),
+            (0.56, 1.228_244_8),
+            (0.8, 1.952_798_8),
+            (0.95, 2.357_298_1),
+            (1.2, 2.025_195_9),
+            (1.6, 1.237_497_0),
+            (3.0, 0.694_175_3),
+        ] {
+            assert!(close(donelan_banner_beta(r), want), "beta({r}) = {}", donelan_banner_beta(r));
+            let d = Spreading::DonelanBanner.density(0.0, r, 1.0, 10.0);
+            assert!(close(d, want / (2.0 * (want * PI).tanh())), "D(0) at {r}: {d}");
+        }
+        // Half the peak's density at the angle where sech^2 is a half.
+        let b = donelan_banner_beta(1.2);
+        let d = |th| Spreading::DonelanBanner.density(th, 1.2, 1.0, 10.0);
+        assert!(close(d(2f64.sqrt().acosh() / b), 0.5 * d(0.0)));
+    }
+
+    /// At `theta = pi` the cos-2s shape is 0 (to 1e-90: `cos(pi / 2)` is 6e-17 in doubles)
+    /// unless it is isotropic; its names and swell are what scene files say.
+    #[test]
+    fn cos2s_at_the_back_and_the_names() {
+        assert!(cos2s(PI, 3.0) < 1e-90, "{}", cos2s(PI, 3.0));
+        assert_eq!(cos2s(PI, 0.0), 1.0 / (2.0 * PI));
+        assert!(close(cos2s(PI / 2.0, 1.0), 0.5 / PI), "cos^2(pi/4) / pi");
+        let models = [
+            (Spreading::Cos2s { s: 1.0, swell: 0.25 }, "cos2s", 0.25),
+            (Spreading::Hasselmann { swell: 0.5 }, "hasselmann", 0.5),
+            (Spreading::DonelanBanner, "donelan-banner", 0.0),
+        ];
+        for (m, name, swell) in models {
+            assert_eq!((m.name(), m.swell()), (name, swell));
+        }
+    }
+
+    /// The exponent from 0 to 1e4 and the swell from 0 to 1, named when refused.
+    #[test]
+    fn the_parameters_are_checked_at_their_ends() {
+        let c = |s, swell| Spreading::Cos2s { s, swell }.validate();
+        assert_eq!((c(0.0, 0.0), c(1e4, 1.0)), (Ok(()), Ok(())));
+        assert_eq!(c(-1e-9, 0.0), Err(("s", -1e-9)));
+        assert_eq!(c(1e4 + 1e-9, 0.0), Err(("s", 1e4 + 1e-9)));
+        assert!(matches!(c(f64::NAN, 0.0), Err(("s", _))));
+        assert_eq!(c(1.0, -1e-9), Err(("swell", -1e-9)));
+        assert_eq!(c(1.0, f64::INFINITY), Err(("swell", f64::INFINITY)));
+        let h = |swell| Spreading::Hasselmann { swell }.validate();
+        assert_eq!((h(0.0), h(1.0), h(1.0 + 1e-9)), (Ok(()), Ok(()), Err(("swell", 1.0 + 1e-9))));
+        assert!(matches!(h(f64::NAN), Err(("swell", _))));
+        assert_eq!(Spreading::DonelanBanner.validate(), Ok(()));
+    }
 }
