@@ -143,6 +143,28 @@ mod tests {
         }
     }
 
+    /// At `k = 0` the group speed is the shallow-water speed `sqrt(g d)` (and infinite in
+    /// deep water); the TMA factor is `(k d)^2 / 2` where its series takes over (`k d` under
+    /// 1e-6) and 0 on a sea of no depth, and the frequency and the wavenumber of nothing are 0.
+    #[test]
+    fn the_limits_at_zero() {
+        for d in [0.3, 4.0, 1e4] {
+            assert_eq!(group_speed(0.0, d), (GRAVITY * d).sqrt(), "depth {d}");
+            assert_eq!(group_speed(-1.0, d), (GRAVITY * d).sqrt(), "depth {d}");
+        }
+        assert_eq!(group_speed(0.0, f64::INFINITY), f64::INFINITY);
+        for (k, d) in [(1e-8, 1.0), (2e-7, 4.0), (1e-3, 1e-4)] {
+            let x: f64 = k * d;
+            let want = x.tanh().powi(2) / (1.0 + 2.0 * x / (2.0 * x).sinh());
+            assert!((tma_factor(k, d) / want - 1.0).abs() < 1e-9, "k d = {x}: {} against {want}", tma_factor(k, d));
+            assert!((tma_factor(k, d) / (0.5 * x * x) - 1.0).abs() < 1e-6, "k d = {x}");
+        }
+        assert_eq!(tma_factor(1.0, 0.0), 0.0, "no depth");
+        assert_eq!((tma_factor(0.0, 5.0), tma_factor(-1.0, 5.0)), (0.0, 0.0));
+        assert_eq!((omega(0.0, 5.0), omega(-2.0, f64::INFINITY)), (0.0, 0.0));
+        assert_eq!((wavenumber(0.0, 5.0), wavenumber(-1.0, 5.0)), (0.0, 0.0));
+    }
+
     #[test]
     fn wavenumber_inverts_omega() {
         for &d in &[0.3, 3.0, 40.0, f64::INFINITY] {
