@@ -222,6 +222,10 @@ mod tests {
         assert!(close(h.exponent(2.0, 1.0, 19.62).unwrap(), 9.77 * 2f64.powf(-2.33 - 1.45 * 0.83)));
         assert!(close(s(Spreading::Cos2s { s: 5.0, swell: 0.5 }, 2.0), 6.848_468_6));
         assert!(close(s(Spreading::Hasselmann { swell: 1.0 }, 0.5), 0.417_879_4 + 16.0 * 2f64.tanh()));
+        // A peak at 0.5 rad/s: the ratios are w / wp, and cp = g / wp = 19.62 m/s, so mu =
+        // -1.37254 (worked as above).
+        assert!(close(h.exponent(1.0, 0.5, 10.0).unwrap(), 3.773_273_7), "{:?}", h.exponent(1.0, 0.5, 10.0));
+        assert!(close(h.exponent(0.25, 0.5, 10.0).unwrap(), 0.417_879_4));
         assert_eq!(Spreading::DonelanBanner.exponent(1.0, 1.0, 10.0), None);
     }
 
@@ -243,6 +247,9 @@ mod tests {
             let d = Spreading::DonelanBanner.density(0.0, r, 1.0, 10.0);
             assert!(close(d, want / (2.0 * (want * PI).tanh())), "D(0) at {r}: {d}");
         }
+        // The ratio is w / wp: a peak at 2 rad/s and a wave at 2.4 are the ratio 1.2.
+        let at = |w, wp| Spreading::DonelanBanner.density(0.3, w, wp, 10.0);
+        assert!(close(at(2.4, 2.0), at(1.2, 1.0)), "{} {}", at(2.4, 2.0), at(1.2, 1.0));
         // Half the peak's density at the angle where sech^2 is a half.
         let b = donelan_banner_beta(1.2);
         let d = |th| Spreading::DonelanBanner.density(th, 1.2, 1.0, 10.0);
