@@ -206,6 +206,27 @@ mod tests {
         assert!(ph.abs() < 1e-15 || (1.0 - ph).abs() < 1e-15);
     }
 
+    /// The conversions: microseconds both ways, seconds as `f64` either side of the epoch,
+    /// and adding seconds rounded to the microsecond, saturating, with non-finite seconds
+    /// adding nothing.
+    #[test]
+    fn the_conversions_and_adding_seconds() {
+        assert_eq!(WorldTime::from_micros(-7).as_micros(), -7);
+        assert_eq!(WorldTime::from_micros(i64::MAX).as_micros(), i64::MAX);
+        assert_eq!(WorldTime(2_250_000).as_secs_f64(), 2.25);
+        assert_eq!(WorldTime(-2_250_000).as_secs_f64(), -2.25);
+        assert!((WorldTime(-1).as_secs_f64() + 1e-6).abs() < 1e-15, "{}", WorldTime(-1).as_secs_f64());
+        assert!((WorldTime(1_000_000_000_123_456).as_secs_f64() - 1_000_000_000.123_456).abs() < 2e-7);
+        let t = WorldTime(5_000_000);
+        assert_eq!(t.add_secs(1.25), WorldTime(6_250_000));
+        assert_eq!(t.add_secs(-6.0), WorldTime(-1_000_000));
+        assert_eq!(t.add_secs(0.000_000_4), t, "rounded to the microsecond");
+        assert_eq!(t.add_secs(0.000_000_6), WorldTime(5_000_001));
+        assert_eq!(t.add_secs(f64::NAN), t);
+        assert_eq!(t.add_secs(1e300), WorldTime(i64::MAX));
+        assert_eq!(WorldTime(-5).add_secs(-1e300), WorldTime(i64::MIN));
+    }
+
     #[test]
     fn from_secs_rejects_nan_and_saturates() {
         assert!(WorldTime::from_secs_f64(f64::NAN).is_none());
