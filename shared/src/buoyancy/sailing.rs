@@ -231,6 +231,28 @@ mod tests {
         assert_eq!((s.speed, s.x, s.y), (0.0, 0.0, 0.0), "moved in irons");
     }
 
+    /// The polar's two curves at points worked by hand (the default: in irons to 40 deg,
+    /// 0.6 at 135, 0.45 at 180): a third of the way up the quarter sine is 0.6 sin(30 deg)
+    /// = 0.3, half the way down the fall is 0.6 - 0.15 sin^2(45 deg) = 0.525; either side
+    /// of the wind and across the wrap alike.
+    #[test]
+    fn the_polar_at_points_worked_by_hand() {
+        let p = Polar::default();
+        let third = (40.0 + 95.0 / 3.0) * DEG;
+        for a in [third, -third, 2.0 * PI - third] {
+            assert!((p.ratio(a) - 0.3).abs() < 1e-12, "{} at {a}", p.ratio(a));
+        }
+        let half = (135.0 + 22.5) * DEG;
+        for a in [half, -half, half + 4.0 * PI] {
+            assert!((p.ratio(a) - 0.525).abs() < 1e-12, "{} at {a}", p.ratio(a));
+        }
+        assert!((p.ratio(135.0 * DEG) - 0.6).abs() < 1e-12);
+        // Another polar: in irons to 30 deg, 1.2 at 90, 0.2 on a run.
+        let q = Polar { no_go_rad: 30.0 * DEG, best_rad: 90.0 * DEG, best_ratio: 1.2, run_ratio: 0.2 };
+        assert!((q.ratio(50.0 * DEG) - 1.2 * (30f64 * DEG).sin()).abs() < 1e-12, "{}", q.ratio(50.0 * DEG));
+        assert!((q.ratio(135.0 * DEG) - (1.2 - 1.0 * 0.5)).abs() < 1e-12, "{}", q.ratio(135.0 * DEG));
+    }
+
     #[test]
     fn straight_run_is_step_size_independent() {
         let params = SailParams::default();
