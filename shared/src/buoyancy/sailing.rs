@@ -253,6 +253,37 @@ mod tests {
         assert!((q.ratio(135.0 * DEG) - (1.2 - 1.0 * 0.5)).abs() < 1e-12, "{}", q.ratio(135.0 * DEG));
     }
 
+    /// Every parameter is taken at both ends of its range and refused just past either (or
+    /// NaN), with an error that names it and its value.
+    #[test]
+    fn the_parameters_are_checked_at_their_ends_by_name() {
+        type Set = fn(&mut SailParams, f64);
+        let fields: [(&str, f64, f64, Set); 9] = [
+            ("max_speed_mps", 0.0, 100.0, |p, x| p.max_speed_mps = x),
+            ("speed_time_constant_s", 1e-3, 1e4, |p, x| p.speed_time_constant_s = x),
+            ("min_turn_radius_m", 1.0, 1e4, |p, x| p.min_turn_radius_m = x),
+            ("turn_radius_per_speed_s", 0.0, 1e3, |p, x| p.turn_radius_per_speed_s = x),
+            ("min_turn_rate", 0.0, 10.0, |p, x| p.min_turn_rate = x),
+            ("polar.no_go_rad", 0.0, PI, |p, x| p.polar.no_go_rad = x),
+            ("polar.best_rad", 0.0, PI, |p, x| p.polar.best_rad = x),
+            ("polar.best_ratio", 0.0, 2.0, |p, x| p.polar.best_ratio = x),
+            ("polar.run_ratio", 0.0, 2.0, |p, x| p.polar.run_ratio = x),
+        ];
+        assert_eq!(SailParams::default().validate(), Ok(()));
+        for (name, lo, hi, set) in fields {
+            let with = |x: f64| {
+                let mut p = SailParams::default();
+                set(&mut p, x);
+                p.validate()
+            };
+            assert_eq!((with(lo), with(hi)), (Ok(()), Ok(())), "{name} at {lo} and {hi}");
+            for bad in [f64::next_down(lo), f64::next_up(hi), f64::NAN] {
+                let e = with(bad).expect_err(name);
+                assert!(e.starts_with(&format!("sail_params.{name} = {bad}: ")), "{e}");
+            }
+        }
+    }
+
     #[test]
     fn straight_run_is_step_size_independent() {
         let params = SailParams::default();
