@@ -284,6 +284,18 @@ mod tests {
         }
     }
 
+    /// The default sloop's turning, worked by hand: `R(v) = 60 m + 10 s * |v|`, and a yaw
+    /// rate of `helm * max(v / R(v), 0.02 rad/s)`.
+    #[test]
+    fn the_turning_radius_and_rate_worked_by_hand() {
+        let p = SailParams::default();
+        assert_eq!((p.turn_radius(0.0), p.turn_radius(4.0), p.turn_radius(-4.0)), (60.0, 100.0, 100.0));
+        assert_eq!(p.turn_rate(4.0, 0.5), 0.5 * 4.0 / 100.0);
+        assert_eq!(p.turn_rate(8.0, -1.0), -8.0 / 140.0);
+        assert_eq!(p.turn_rate(0.5, 0.5), 0.5 * 0.02, "steerage way below 1.5 m/s");
+        assert_eq!(p.turn_rate(4.0, 3.0), 4.0 / 100.0, "the helm is clamped");
+    }
+
     #[test]
     fn straight_run_is_step_size_independent() {
         let params = SailParams::default();
