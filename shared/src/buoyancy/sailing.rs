@@ -296,6 +296,32 @@ mod tests {
         assert_eq!(p.turn_rate(4.0, 3.0), 4.0 / 100.0, "the helm is clamped");
     }
 
+    /// From rest on a broad reach (135 deg off a 10 m/s wind: a target of 6 m/s), one step
+    /// of one time constant (20 s) goes the closed form's way: speed `6 (1 - 1/e)` and
+    /// distance `6 x 20 / e`, along the heading. A zero step changes nothing; a wind that
+    /// is negative, infinite or from no direction drives nothing.
+    #[test]
+    fn one_step_is_the_closed_form_and_bad_wind_drives_nothing() {
+        let p = SailParams::default();
+        let heading = -135.0 * DEG;
+        let mut s = SailState { x: 10.0, y: -5.0, heading, speed: 0.0 };
+        step(&mut s, &p, ShipInput { helm: 0.0, sail: 1.0 }, 10.0, 0.0, 20.0);
+        let e = (-1f64).exp();
+        assert!((s.speed - 6.0 * (1.0 - e)).abs() < 1e-12, "speed {}", s.speed);
+        let d = 6.0 * 20.0 * e;
+        assert!(
+            (s.x - (10.0 + d * heading.cos())).abs() < 1e-9 && (s.y - (-5.0 + d * heading.sin())).abs() < 1e-9,
+            "{s:?}"
+        );
+        assert!((s.heading - heading).abs() < 1e-15);
+        let before = s;
+        step(&mut s, &p, ShipInput { helm: 1.0, sail: 1.0 }, 10.0, 0.0, 0.0);
+        assert_eq!(s, before, "a zero step moved the ship");
+        for (speed, from) in [(-10.0, 0.0), (f64::INFINITY, 0.0), (f64::NAN, 0.0), (10.0, f64::NAN)] {
+            assert_eq!(p.target_speed(1.0, speed, from, heading), 0.0, "wind {speed} from {from}");
+        }
+    }
+
     #[test]
     fn straight_run_is_step_size_independent() {
         let params = SailParams::default();
