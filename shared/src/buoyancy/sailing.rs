@@ -247,10 +247,12 @@ mod tests {
             assert!((p.ratio(a) - 0.525).abs() < 1e-12, "{} at {a}", p.ratio(a));
         }
         assert!((p.ratio(135.0 * DEG) - 0.6).abs() < 1e-12);
-        // Another polar: in irons to 30 deg, 1.2 at 90, 0.2 on a run.
-        let q = Polar { no_go_rad: 30.0 * DEG, best_rad: 90.0 * DEG, best_ratio: 1.2, run_ratio: 0.2 };
-        assert!((q.ratio(50.0 * DEG) - 1.2 * (30f64 * DEG).sin()).abs() < 1e-12, "{}", q.ratio(50.0 * DEG));
-        assert!((q.ratio(135.0 * DEG) - (1.2 - 1.0 * 0.5)).abs() < 1e-12, "{}", q.ratio(135.0 * DEG));
+        // Another polar: in irons to 30 deg, 1.2 at 100, 0.2 on a run. (With the default's
+        // 135 deg, an angle measured from the wrong end of the fall is off by three half
+        // turns, which the square hides; here it is off by 1.25.)
+        let q = Polar { no_go_rad: 30.0 * DEG, best_rad: 100.0 * DEG, best_ratio: 1.2, run_ratio: 0.2 };
+        assert!((q.ratio(50.0 * DEG) - 1.2 * (PI / 7.0).sin()).abs() < 1e-12, "{}", q.ratio(50.0 * DEG));
+        assert!((q.ratio(140.0 * DEG) - (1.2 - 1.0 * 0.5)).abs() < 1e-12, "{}", q.ratio(140.0 * DEG));
     }
 
     /// Every parameter is taken at both ends of its range and refused just past either (or
