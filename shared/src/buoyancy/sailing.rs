@@ -324,6 +324,20 @@ mod tests {
         }
     }
 
+    /// Below a half turn of 1e-4 rad the chord's `sin(h) / h` is its series `1 - h^2 / 6`,
+    /// to the last bits: the chord of a slight turn, as `sin` gives it at those angles, is
+    /// the arc's, within 4e-16 of its length.
+    #[test]
+    fn a_slight_turns_chord_is_sin_h_over_h_to_the_last_bits() {
+        for turn in [1.9e-4, -1.2e-4, 5e-5, 1e-9] {
+            let h: f64 = 0.5 * turn;
+            let (x, y, heading) = arc(0.0, 0.0, 0.0, 1.0, turn);
+            let chord = h.sin() / h;
+            assert!((x.hypot(y) - chord).abs() < 4e-16, "turn {turn}: {} against {chord}", x.hypot(y));
+            assert!((y.atan2(x) - h).abs() < 1e-15 && heading == turn, "turn {turn}");
+        }
+    }
+
     #[test]
     fn straight_run_is_step_size_independent() {
         let params = SailParams::default();
