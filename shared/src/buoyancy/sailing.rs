@@ -249,7 +249,7 @@ mod tests {
         assert!((p.ratio(135.0 * DEG) - 0.6).abs() < 1e-12);
         // Another polar: in irons to 30 deg, 1.2 at 100, 0.2 on a run. (With the default's
         // 135 deg, an angle measured from the wrong end of the fall is off by three half
-        // turns, which the square hides; here it is off by 1.25.)
+        // turns, which the square hides; here it is off by 1.25 half turns.)
         let q = Polar { no_go_rad: 30.0 * DEG, best_rad: 100.0 * DEG, best_ratio: 1.2, run_ratio: 0.2 };
         assert!((q.ratio(50.0 * DEG) - 1.2 * (PI / 7.0).sin()).abs() < 1e-12, "{}", q.ratio(50.0 * DEG));
         assert!((q.ratio(140.0 * DEG) - (1.2 - 1.0 * 0.5)).abs() < 1e-12, "{}", q.ratio(140.0 * DEG));

@@ -410,8 +410,8 @@ mod tests {
         assert_eq!((b.local_us, b.served_us), (2_000_000, 7));
     }
 
-    /// Once locked the served time slews: an estimate that jumps by 10 ms is served 500 us
-    /// a second closer, and the served time never goes back; before the lock it steps.
+    /// Once locked the served time slews: an estimate that moves by 10 ms is served 500 us
+    /// a second closer, and the served time never goes back.
     #[test]
     fn a_locked_clock_slews_toward_a_new_estimate_and_never_goes_back() {
         let mut sync = ClockSync::new();

@@ -223,7 +223,7 @@ mod tests {
     #[test]
     fn usable_samples_are_the_timely_and_the_newest_eight() {
         let mut w: VecDeque<ClockSample> = (0..8).map(|i| s(1_000 + i, 0.0, 1_000)).collect();
-        // Older than every horizon below, but among the newest eight of a window of eight.
+        // The oldest of nine, 1,007 us before the newest.
         w.push_front(s(0, 500.0, 1_000));
         assert_eq!(usable(&w, 1_007, 100.0).len(), 8, "the ninth newest, 1,007 us old, is past a 100 us horizon");
         assert_eq!(usable(&w, 1_007, 1_007.0).len(), 9, "at the horizon it counts");

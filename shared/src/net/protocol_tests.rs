@@ -188,11 +188,6 @@ fn every_limit_admits_its_documented_value_and_refuses_the_next() {
     let up = f64::next_up;
     let up32 = f32::next_up;
     let text = |n: usize| "x".repeat(n);
-    let client = |f: &dyn Fn(&mut ClientMessage), i: usize| {
-        let mut m = client_messages().remove(i);
-        f(&mut m);
-        m
-    };
     let server = |f: &dyn Fn(&mut ServerMessage), i: usize| {
         let mut m = server_messages().remove(i);
         f(&mut m);
@@ -200,14 +195,11 @@ fn every_limit_admits_its_documented_value_and_refuses_the_next() {
     };
     // Strings of 256, 32 KiB and certificates of 16 KiB.
     let hello = |n| {
-        client(
-            &|m| {
-                if let ClientMessage::Hello(h) = m {
-                    h.client_name = text(n)
-                }
-            },
-            0,
-        )
+        ClientMessage::Hello(ClientHello {
+            protocol_version: PROTOCOL_VERSION,
+            client_name: text(n),
+            resume_token: None,
+        })
     };
     edge(hello(256), hello(257), "client_name");
     let edit = |n| ClientMessage::EditWorld { world_toml: text(n) };

@@ -218,7 +218,7 @@ mod tests {
         assert!(close(s(h, 0.5), 0.417_879_4), "{}", s(h, 0.5));
         assert!(close(s(h, 2.0), 2.260_708_5), "{}", s(h, 2.0));
         assert_eq!(s(h, 1.0), 9.77, "the peak takes the upper branch");
-        // A stronger wind (U10 / cp = 2) widens the short waves less: mu = -2.33 - 1.45 x 0.83.
+        // A stronger wind (U10 / cp = 2) spreads the short waves wider: mu = -2.33 - 1.45 x 0.83.
         assert!(close(h.exponent(2.0, 1.0, 19.62).unwrap(), 9.77 * 2f64.powf(-2.33 - 1.45 * 0.83)));
         assert!(close(s(Spreading::Cos2s { s: 5.0, swell: 0.5 }, 2.0), 6.848_468_6));
         assert!(close(s(Spreading::Hasselmann { swell: 1.0 }, 0.5), 0.417_879_4 + 16.0 * 2f64.tanh()));
