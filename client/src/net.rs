@@ -165,9 +165,10 @@ impl Link {
     }
 }
 
-/// A quinn endpoint for clients, on any local address.
+/// A quinn endpoint for clients, on any local address, with a receive buffer for a swarm's
+/// hundreds of connections (`swell_server::udp`).
 pub fn client_endpoint() -> anyhow::Result<quinn::Endpoint> {
-    quinn::Endpoint::client("0.0.0.0:0".parse().expect("address")).context("opening a UDP socket")
+    swell_server::udp::endpoint("0.0.0.0:0".parse().expect("address"), None).context("opening a UDP socket")
 }
 
 /// A session driven from a thread that is not async (the window; a swarm's thread): each

@@ -21,7 +21,9 @@
 //!   `view_radius_m - 2 * MAX_SPEED_MPS * gap` of the client's own ship (both may have
 //!   moved towards the edge at full speed), so a ship that sailed out of view and back is
 //!   not taken for a starved one. At the end each ship's open gap (from its last update to
-//!   the last snapshot) counts the same way, so a ship never updated again is caught;
+//!   the last snapshot) counts the same way, so a ship never updated again is caught, but a
+//!   ship that left the world (the server's `ShipRemoved`: its player quit, or it was
+//!   handed on) stops counting there;
 //! - **snapshot gap**: the longest world-time gap between two snapshots a client took,
 //!   and the time from the connect to the Welcome and to the first snapshot.
 //!
@@ -180,6 +182,11 @@ impl Stats {
         self.bytes += wire_bytes as u64;
     }
 
+    /// Ship `id` left the world: its gap since its last update is not staleness.
+    fn on_removed(&mut self, id: u32) {
+        self.last.remove(&id);
+    }
+
     /// Counts each ship's open gap at the end.
     fn close(&mut self, radius_m: f64) {
         let (Some(t), Some(o)) = (self.newest_us, self.own_at_newest) else { return };
@@ -289,6 +296,7 @@ async fn client(
                     progress.joined.fetch_add(1, Ordering::Relaxed);
                     next_orders = Some(now);
                 }
+                Event::ShipRemoved { id } => st.on_removed(id),
                 Event::Snapshot { snapshot, wire_bytes, newest, .. } => {
                     progress.snapshots.fetch_add(1, Ordering::Relaxed);
                     let (own, since) = (session.own_ship(), ms_since_start(now));
@@ -495,5 +503,19 @@ mod tests {
         assert_eq!(st.snapshot_gap_max_us, 5_000_000);
         assert_eq!(st.ship_states, 4 + 1 + 3 + 3 + 2);
         assert!(st.bytes > 0);
+    }
+
+    /// A ship that left the world (its player quit) is not stale from then to the end; one
+    /// that stays and goes unsent is.
+    #[test]
+    fn a_ship_that_left_the_world_is_not_stale() {
+        let (mut st, r) = (Stats::default(), 2_000.0);
+        st.on_snapshot(snap(0, &[(1, 0.0), (2, 100.0), (3, 200.0)]), 100, true, Some(1), 0.0, r);
+        st.on_snapshot(snap(1_000_000, &[(1, 0.0), (3, 200.0)]), 100, true, Some(1), 0.0, r);
+        st.on_removed(2);
+        st.on_snapshot(snap(3_000_000, &[(1, 0.0)]), 100, true, Some(1), 0.0, r);
+        st.close(r);
+        // Ship 3's open gap (2 s) counts; ship 2's (3 s) does not.
+        assert_eq!(st.staleness_max_us, 2_000_000);
     }
 }

@@ -1,8 +1,10 @@
 //! What phase 5 costs with many players (issue #12's replication at scale, without the
 //! network): the 400-ship fleet's tick through the sans-IO core with 200 clients joined, each
 //! decoding its packed snapshots and acking them with an input every tick, as the client's
-//! session does, so that deltas against acked baselines are what the tick encodes. Criterion's
-//! time is the tick alone (100 ms of world time); decoding and acking run between ticks, untimed.
+//! session does, so that deltas against acked baselines are what the tick encodes.
+//! `fleet_tick/200_clients_acking` times the tick alone (100 ms of world time), with decoding
+//! and acking between ticks, untimed; `fleet_tick/200_clients_decoding` times the other side,
+//! the 200 clients' decodes of one tick's snapshots (what a swarm of 200 does each tick).
 
 mod common;
 
@@ -39,20 +41,26 @@ impl Rig {
         common::tick(&mut self.core, &mut self.now, |o| outputs.push(o));
     }
 
-    /// Every client decodes its snapshots and acks them with an input.
-    fn ack(&mut self) {
+    /// Every client decodes its snapshots and acks them with an input; the time of the
+    /// decodes.
+    fn ack(&mut self) -> Duration {
+        let mut decoding = Duration::ZERO;
         for o in std::mem::take(&mut self.outputs) {
             let Output::Datagram { client, bytes } = o else { continue };
+            let t0 = Instant::now();
             let Ok(ServerMessage::Snapshot(snap)) = codec::decode::<ServerMessage>(&bytes) else { continue };
             let Some((rx, seq)) = self.receivers.get_mut(&client) else { continue };
             let model = snap.model(SailParams::default());
-            if rx.decode(snap.tick, snap.server_time_us, &snap.ships, &model).is_err() {
+            let decoded = rx.decode(snap.tick, snap.server_time_us, &snap.ships, &model);
+            decoding += t0.elapsed();
+            if decoded.is_err() {
                 continue;
             }
             *seq += 1;
             let message = ClientMessage::Input(Wire { seq: *seq, helm: 0.0, sail: 0.5, ack: rx.ack() });
             self.core.handle(self.now, Input::Datagram { client, message, received: self.now });
         }
+        decoding
     }
 }
 
@@ -72,6 +80,16 @@ fn snapshots(c: &mut Criterion) {
                 let t0 = Instant::now();
                 rig.tick();
                 took += t0.elapsed();
+            }
+            took
+        })
+    });
+    g.bench_function("200_clients_decoding", |b| {
+        b.iter_custom(|iters| {
+            let mut took = Duration::ZERO;
+            for _ in 0..iters {
+                rig.tick();
+                took += rig.ack();
             }
             took
         })

@@ -22,3 +22,4 @@ pub mod sim;
 pub mod status;
 pub mod store;
 pub mod tls;
+pub mod udp;

@@ -244,7 +244,7 @@ impl LinkNode {
         let (mut server, _) = tls::server_config_alpn(ALPN_GRID)?;
         server.transport_config(Arc::new(tls::link_transport()));
         let mut endpoint =
-            quinn::Endpoint::server(server, bind).with_context(|| format!("binding the grid link on {bind}"))?;
+            crate::udp::endpoint(bind, Some(server)).with_context(|| format!("binding the grid link on {bind}"))?;
         endpoint.set_default_client_config(client_config()?);
         let world_digest = ring::digest::digest(&ring::digest::SHA256, world_toml.as_bytes()).as_ref().to_vec();
         Ok(Arc::new(LinkNode { endpoint, grid, cell, secret, world_digest, client_cert }))

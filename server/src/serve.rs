@@ -49,8 +49,7 @@ pub async fn serve_with(opts: ServerOptions, extras: Extras) -> anyhow::Result<(
     let tick_us = ((1e6 / opts.tick_hz).round() as i64).max(1);
     let pose_log = extras.pose_log.as_deref().map(crate::pose_log::PoseLog::create).transpose()?;
     let (server_config, cert) = tls::server_config()?;
-    let endpoint =
-        quinn::Endpoint::server(server_config, opts.bind).with_context(|| format!("binding {}", opts.bind))?;
+    let endpoint = crate::udp::endpoint(opts.bind, Some(server_config))?;
     let addr = endpoint.local_addr()?;
     println!("listening {addr}");
     if let Some(p) = &opts.port_file {

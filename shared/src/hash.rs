@@ -94,3 +94,6 @@ impl std::hash::Hasher for IdHasher {
 
 /// A map keyed by server-assigned ship ids, hashed with [`IdHasher`].
 pub type IdMap<V> = std::collections::HashMap<u32, V, std::hash::BuildHasherDefault<IdHasher>>;
+
+/// A set of server-assigned ship ids, hashed with [`IdHasher`].
+pub type IdSet = std::collections::HashSet<u32, std::hash::BuildHasherDefault<IdHasher>>;

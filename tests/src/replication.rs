@@ -205,7 +205,9 @@ pub fn run(a: &ReplicationArgs) -> anyhow::Result<serde_json::Value> {
         for (c, interest) in interests.iter_mut().enumerate() {
             let own = &snapshot.ships[(c * snapshot.ships.len()) / a.clients.max(1)];
             // Every ship at the whole state's bound: the choice's cost with no client's acks.
-            let chosen = interest.choose(&frame, Some(own.id), [0.0; 2], r, bits, full_bits, |_| full_bits);
+            let chosen = interest.choose(&frame, Some(own.id), [0.0; 2], r, bits, full_bits, |ships, out| {
+                out.extend(ships.iter().map(|_| full_bits))
+            });
             std::hint::black_box(chosen);
             if k > warmup {
                 in_view_sum += interest.in_view;

@@ -214,6 +214,7 @@ impl Run {
                         m.on_explosion();
                     }
                 }
+                Event::ShipRemoved { .. } => {}
                 Event::Migrating { ship, to } => {
                     let local_time_s = self.joined_at.map_or(0.0, |j| (now.as_micros() - j.as_micros()) as f64 / 1e6);
                     self.migrations.push(json!({"ship": ship, "to": to, "local_time_s": local_time_s}));

@@ -228,6 +228,11 @@ pub enum Event {
         /// Newer than every snapshot before (false: a late one filling its gap).
         newest: bool,
     },
+    /// Ship `id` left the world (removed, or handed on): no more states of it will come.
+    ShipRemoved {
+        /// The ship.
+        id: u32,
+    },
     /// A pong gave a clock sample.
     ClockSample(ClockSample),
     /// An explosion.

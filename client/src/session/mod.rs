@@ -420,6 +420,7 @@ impl Session {
             E::ShipRemoved { id } => {
                 self.ships.removed(id);
                 self.replicas.removed(id);
+                self.emit(Event::ShipRemoved { id });
             }
             E::WorldChanged { time_us, world_toml, sea_bands } => match self.world.change(&world_toml, &sea_bands) {
                 Ok(world) => {

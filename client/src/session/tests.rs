@@ -562,6 +562,7 @@ fn server_events_reach_the_driver_and_the_world() {
     assert_eq!(p.s.hull(8).beam_m, 4.0);
     p.s.handle(p.now, stream(Wire::ShipRemoved { id: 8 }));
     assert_eq!(p.s.hull(8), DEFAULT_HULL);
+    assert_eq!(p.take_events(), vec![Event::ShipRemoved { id: 8 }], "the driver is told");
     // Ships beyond the Welcome's, as they come into view.
     let classes = vec![ShipClassOf { id: 900, class: "sloop".into() }, ShipClassOf { id: 901, class: "nope".into() }];
     p.s.handle(p.now, stream(Wire::ShipClasses { ships: classes }));

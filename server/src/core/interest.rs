@@ -149,8 +149,30 @@ struct Track {
     rank: i64,
     /// The tick it was last in view.
     seen: i64,
-    /// The state last sent and its time, for the dead-reckoning error.
-    sent: Option<(ShipState, i64)>,
+    /// What was last sent of it, for the dead-reckoning error.
+    sent: Option<Sent>,
+}
+
+/// The part of a ship's state last sent that its dead reckoning reads, and its time (40
+/// bytes where the whole state is 64: a server walks one track per ship in view per client
+/// per tick).
+#[derive(Debug, Clone, Copy)]
+struct Sent {
+    position: [f64; 2],
+    velocity: [f32; 2],
+    heading: f32,
+    time_us: i64,
+}
+
+impl Sent {
+    fn of(s: &ShipState, time_us: i64) -> Sent {
+        Sent {
+            position: [s.position[0], s.position[1]],
+            velocity: [s.velocity[0], s.velocity[1]],
+            heading: s.heading,
+            time_us,
+        }
+    }
 }
 
 /// A lump of priority for a ship that came into view: sent within a tick or two.
@@ -165,9 +187,8 @@ pub fn weight(distance_m: f64, view_radius_m: f64, speed_mps: f64, drift_m: f64)
 }
 
 /// How far `now` is from `sent` dead-reckoned to `now_us` along its velocity, m.
-fn drift(sent: &(ShipState, i64), now: &ShipState, now_us: i64) -> f64 {
-    let (s, t) = sent;
-    let dt = (now_us - t) as f64 * 1e-6;
+fn drift(s: &Sent, now: &ShipState, now_us: i64) -> f64 {
+    let dt = (now_us - s.time_us) as f64 * 1e-6;
     let dx = s.position[0] + f64::from(s.velocity[0]) * dt - now.position[0];
     let dy = s.position[1] + f64::from(s.velocity[1]) * dt - now.position[1];
     (dx * dx + dy * dy).sqrt() + 10.0 * turn(f64::from(s.heading), f64::from(now.heading)).abs()
@@ -202,13 +223,22 @@ pub struct Interest {
     pub in_view: usize,
     /// The largest gap between two updates of a ship in view so far, ticks.
     pub staleness_max_ticks: i64,
-    /// Scratch: this tick's candidates, the ships in view by id, the tracks being built, and
-    /// the tracks of the ships sent.
+    /// Scratch: this tick's candidates, the ships in view as marks by rank of id, the
+    /// tracks being built, the tracks of the ships sent, and a batch of ships and their costs.
     scratch: Vec<Candidate>,
-    view: Vec<(u32, u32, f64)>,
+    marks: Vec<u64>,
     spare: Vec<(u32, Track)>,
     sent: Vec<(u32, u32)>,
+    costs: Vec<usize>,
+    batch: Vec<u32>,
+    /// Ships sent by priority at the last choice.
+    by_priority_last: usize,
 }
+
+/// Candidates whose costs are counted together: their lookups, each likely a cache miss (a
+/// client's baselines do not stay in the cache from one tick to the next), overlap, and at
+/// most this many are counted beyond what the budget takes.
+const COST_BATCH: usize = 16;
 
 /// A ship in view this tick, with what the choice sorts by.
 #[derive(Debug, Clone, Copy)]
@@ -236,6 +266,10 @@ pub struct Frame<'a> {
     pub index: SpatialIndex,
     /// (id, index into `ships`), by id.
     by_id: Vec<(u32, u32)>,
+    /// Per ship, where it is in `by_id`.
+    rank: Vec<u32>,
+    /// Per ship, its horizontal speed, m/s.
+    speed: Vec<f64>,
     /// Index into `ships` plus one by id (0: none), when the ids are dense (at most
     /// [`DENSE_IDS_PER_SHIP`] per ship); empty otherwise, and `by_id` is searched. Every
     /// client's choice and costs look ships up by id; a table read is one load of a few
@@ -253,6 +287,17 @@ impl<'a> Frame<'a> {
         let index = SpatialIndex::build(view_radius_m, ships.iter().map(|s| [s.position[0], s.position[1]]));
         let mut by_id: Vec<(u32, u32)> = ships.iter().enumerate().map(|(i, s)| (s.id, i as u32)).collect();
         by_id.sort_unstable();
+        let mut rank = vec![0u32; ships.len()];
+        for (r, &(_, i)) in by_id.iter().enumerate() {
+            rank[i as usize] = r as u32;
+        }
+        let speed = ships
+            .iter()
+            .map(|s| {
+                let (vx, vy) = (f64::from(s.velocity[0]), f64::from(s.velocity[1]));
+                (vx * vx + vy * vy).sqrt()
+            })
+            .collect();
         let span = by_id.last().map_or(0, |e| e.0 as usize + 1);
         let mut dense = Vec::new();
         if span <= DENSE_IDS_PER_SHIP * ships.len().max(1) {
@@ -262,7 +307,7 @@ impl<'a> Frame<'a> {
                 dense[id as usize] = i + 1;
             }
         }
-        Frame { k, tick, time_us, ships, index, by_id, dense }
+        Frame { k, tick, time_us, ships, index, by_id, rank, speed, dense }
     }
 
     /// Ship `id` of this tick, if it is in the frame.
@@ -281,10 +326,32 @@ impl<'a> Frame<'a> {
 }
 
 impl Interest {
+    /// Puts `chosen` (indices into `frame.ships`, each at most once) in increasing order of
+    /// id, as a packed snapshot lists them: by marks of their ranks in id order, so without
+    /// a sort.
+    pub fn order_by_id(&mut self, frame: &Frame, chosen: &mut Vec<usize>) {
+        let marks = &mut self.marks;
+        marks.clear();
+        marks.resize(frame.ships.len().div_ceil(64), 0);
+        for &i in chosen.iter() {
+            let rank = frame.rank[i] as usize;
+            marks[rank / 64] |= 1 << (rank % 64);
+        }
+        chosen.clear();
+        for (w, &word) in marks.iter().enumerate() {
+            let mut bits = word;
+            while bits != 0 {
+                chosen.push(frame.by_id[w * 64 + bits.trailing_zeros() as usize].1 as usize);
+                bits &= bits - 1;
+            }
+        }
+    }
+
     /// The ships to send this tick to a client whose ship is `own` (if it is in the frame),
     /// as indices into [`Frame::ships`], within `bits` (see [`ship_bits_budget`]): its own
-    /// first, then by age, then by priority. `cost(i)` is what frame ship `i` costs this
-    /// client, at most `full_bits`. The view is centred on its own ship, or on `fallback`
+    /// first, then by age, then by priority. `cost(ships, out)` pushes onto `out` what each
+    /// frame ship of `ships` costs this client, at most `full_bits` (it is asked for a few
+    /// at a time: see [`COST_BATCH`]). The view is centred on its own ship, or on `fallback`
     /// when the frame does not hold it.
     #[allow(clippy::too_many_arguments)]
     pub fn choose(
@@ -295,59 +362,72 @@ impl Interest {
         r: f64,
         bits: usize,
         full_bits: usize,
-        mut cost: impl FnMut(usize) -> usize,
+        mut cost: impl FnMut(&[u32], &mut Vec<usize>),
     ) -> Vec<usize> {
         let k = frame.k;
         let own_index = own.and_then(|id| frame.index_of(id));
         let centre = own_index.map_or(fallback, |i| [frame.ships[i].position[0], frame.ships[i].position[1]]);
-        // The ships in view (its own excluded), by id.
-        let mut view = std::mem::take(&mut self.view);
-        view.clear();
+        // The ships in view (its own excluded), marked by their rank in id order, so that
+        // reading the marks in order gives them by id without a sort.
+        let mut marks = std::mem::take(&mut self.marks);
+        marks.clear();
+        marks.resize(frame.ships.len().div_ceil(64), 0);
         let r2 = r * r;
+        let d2 = |s: &ShipState| (s.position[0] - centre[0]).powi(2) + (s.position[1] - centre[1]).powi(2);
         frame.index.near(centre, r, |i| {
             let s = &frame.ships[i];
-            let d2 = (s.position[0] - centre[0]).powi(2) + (s.position[1] - centre[1]).powi(2);
-            let inside = d2 <= r2; // false for NaN
+            let inside = d2(s) <= r2; // false for NaN
             if inside && Some(s.id) != own {
-                view.push((s.id, i as u32, d2));
+                let rank = frame.rank[i] as usize;
+                marks[rank / 64] |= 1 << (rank % 64);
             }
         });
-        view.sort_unstable_by_key(|v| v.0);
-        view.dedup_by_key(|v| v.0); // a frame holds an id once; if not, one of them is kept
-                                    // Each ship in view gets its weight, walking the old tracks (by id) in step; the
-                                    // tracks of ships out of view are left behind.
+        // Each ship in view gets its weight, walking the old tracks (by id) in step; the
+        // tracks of ships out of view are left behind.
         let mut cands = std::mem::take(&mut self.scratch);
         cands.clear();
         let mut tracks = std::mem::take(&mut self.spare);
         tracks.clear();
         let mut old = self.tracks.iter().peekable();
-        for &(id, i, d2) in &view {
-            while old.next_if(|t| t.0 < id).is_some() {}
-            let fresh = Track { priority: PRIORITY_NEW, rank: 2 * k + 1, seen: k, sent: None };
-            let mut t = match old.next_if(|t| t.0 == id) {
-                // Out of view for a while and back: new to the view again.
-                Some(&(_, t)) if t.seen >= k - 1 => t,
-                _ => fresh,
-            };
-            t.seen = k;
-            let s = &frame.ships[i as usize];
-            let (vx, vy) = (f64::from(s.velocity[0]), f64::from(s.velocity[1]));
-            let speed = (vx * vx + vy * vy).sqrt();
-            let drift = t.sent.as_ref().map_or(0.0, |sent| drift(sent, s, frame.time_us));
-            t.priority += weight(d2.sqrt(), r, speed, drift);
-            cands.push(Candidate { rank: t.rank, id, priority: t.priority, index: i, track: tracks.len() as u32 });
-            tracks.push((id, t));
+        let mut last: Option<u32> = None;
+        for (w, &word) in marks.iter().enumerate() {
+            let mut bits = word;
+            while bits != 0 {
+                let (id, i) = frame.by_id[w * 64 + bits.trailing_zeros() as usize];
+                bits &= bits - 1;
+                if last == Some(id) {
+                    continue; // a frame holds an id once; if not, one of them is kept
+                }
+                last = Some(id);
+                while old.next_if(|t| t.0 < id).is_some() {}
+                let fresh = Track { priority: PRIORITY_NEW, rank: 2 * k + 1, seen: k, sent: None };
+                let mut t = match old.next_if(|t| t.0 == id) {
+                    // Out of view for a while and back: new to the view again.
+                    Some(&(_, t)) if t.seen >= k - 1 => t,
+                    _ => fresh,
+                };
+                t.seen = k;
+                let s = &frame.ships[i as usize];
+                let drift = t.sent.as_ref().map_or(0.0, |sent| drift(sent, s, frame.time_us));
+                t.priority += weight(d2(s).sqrt(), r, frame.speed[i as usize], drift);
+                cands.push(Candidate { rank: t.rank, id, priority: t.priority, index: i, track: tracks.len() as u32 });
+                tracks.push((id, t));
+            }
         }
         self.spare = std::mem::replace(&mut self.tracks, tracks);
-        self.view = view;
+        self.marks = marks;
         self.in_view = cands.len();
 
         let mut out: Vec<usize> = Vec::new();
         let mut sent = std::mem::take(&mut self.sent);
         sent.clear();
+        let mut costs = std::mem::take(&mut self.costs);
+        let mut batch = std::mem::take(&mut self.batch);
         let mut used = 0;
         if let Some(i) = own_index {
-            let c = cost(i).min(full_bits);
+            costs.clear();
+            cost(&[i as u32], &mut costs);
+            let c = costs[0].min(full_bits);
             if c <= bits {
                 used += c;
                 out.push(i);
@@ -358,31 +438,56 @@ impl Interest {
         if m > 0 && m < cands.len() {
             cands.select_nth_unstable_by_key(m - 1, |c| (c.rank, c.id));
         }
-        for c in &cands[..m] {
-            used += cost(c.index as usize).min(full_bits);
+        batch.clear();
+        batch.extend(cands[..m].iter().map(|c| c.index));
+        costs.clear();
+        cost(&batch, &mut costs);
+        for (c, &b) in cands[..m].iter().zip(&costs) {
+            used += b.min(full_bits);
             out.push(c.index as usize);
             sent.push((c.track, c.index));
         }
-        // By priority: the rest of the budget, highest first.
+        // By priority: the rest of the budget, highest first. The candidates are ordered a
+        // slice at a time (each slice selected from what is left, then sorted), as many as
+        // were sent by priority last tick first, so the many that do not fit are never
+        // sorted; each slice's costs are counted in batches of `COST_BATCH`.
         let rest = &mut cands[m..];
         let room = bits.saturating_sub(used) / ENTRY_BITS_MIN + 1;
         let by_priority = |a: &Candidate, b: &Candidate| b.priority.total_cmp(&a.priority).then(a.id.cmp(&b.id));
         let top = room.min(rest.len());
-        if top > 0 && top < rest.len() {
-            rest.select_nth_unstable_by(top - 1, by_priority);
-        }
-        rest[..top].sort_unstable_by(by_priority);
-        for c in &rest[..top] {
-            if used + ENTRY_BITS_MIN > bits {
-                break;
+        let (mut lo, mut slice) = (0, self.by_priority_last + COST_BATCH);
+        let mut by_priority_sent = 0;
+        'slices: while lo < top {
+            let hi = (lo + slice).min(top);
+            let left = &mut rest[lo..];
+            if hi - lo < left.len() {
+                left.select_nth_unstable_by(hi - lo - 1, by_priority);
             }
-            let b = cost(c.index as usize).min(full_bits);
-            if used + b <= bits {
-                used += b;
-                out.push(c.index as usize);
-                sent.push((c.track, c.index));
+            left[..hi - lo].sort_unstable_by(by_priority);
+            for group in rest[lo..hi].chunks(COST_BATCH) {
+                batch.clear();
+                batch.extend(group.iter().map(|c| c.index));
+                costs.clear();
+                cost(&batch, &mut costs);
+                for (c, &b) in group.iter().zip(&costs) {
+                    if used + ENTRY_BITS_MIN > bits {
+                        break 'slices;
+                    }
+                    let b = b.min(full_bits);
+                    if used + b <= bits {
+                        used += b;
+                        out.push(c.index as usize);
+                        sent.push((c.track, c.index));
+                        by_priority_sent += 1;
+                    }
+                }
             }
+            lo = hi;
+            slice *= 2;
         }
+        self.by_priority_last = by_priority_sent;
+        self.costs = costs;
+        self.batch = batch;
         debug_assert!(used <= bits.max(full_bits));
         for &(at, i) in &sent {
             let t = &mut self.tracks[at as usize].1;
@@ -390,7 +495,7 @@ impl Interest {
             if t.rank % 2 == 0 {
                 self.staleness_max_ticks = self.staleness_max_ticks.max(k - t.rank / 2);
             }
-            *t = Track { priority: 0.0, rank: 2 * k, seen: k, sent: Some((*s, frame.time_us)) };
+            *t = Track { priority: 0.0, rank: 2 * k, seen: k, sent: Some(Sent::of(s, frame.time_us)) };
         }
         self.sent = sent;
         self.scratch = cands;
@@ -540,7 +645,8 @@ mod tests {
         let mut interest = Interest::default();
         let cost = |i: usize| 9 + (i * 37) % 100;
         let (bits, full) = (2_000, 120);
-        let out = interest.choose(&frame, Some(7), [0.0; 2], 2_000.0, bits, full, cost);
+        let costs = |ships: &[u32], out: &mut Vec<usize>| out.extend(ships.iter().map(|&i| cost(i as usize)));
+        let out = interest.choose(&frame, Some(7), [0.0; 2], 2_000.0, bits, full, costs);
         assert_eq!(out[0], 7, "own ship first");
         let used: usize = out.iter().map(|&i| cost(i)).sum();
         assert!(used <= bits, "{used} bits of {bits}");

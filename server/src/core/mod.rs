@@ -314,6 +314,8 @@ pub struct Server {
     persist: Persistence,
     outputs: VecDeque<Output>,
     shutting_down: bool,
+    /// Phase 5's shared predictions, kept from tick to tick (see [`snapshots::PredictionSlots`]).
+    predictions: snapshots::PredictionSlots,
 }
 
 impl Server {
@@ -382,6 +384,7 @@ impl Server {
             persist,
             outputs: VecDeque::new(),
             shutting_down: false,
+            predictions: snapshots::PredictionSlots::default(),
         }
     }
 

@@ -6,10 +6,11 @@
 //!
 //! A connection identifies its ship; nothing in a payload can.
 
-use std::collections::{BTreeMap, HashSet, VecDeque};
+use std::collections::{BTreeMap, VecDeque};
 use std::net::{IpAddr, SocketAddr};
 
 use swell_shared::buoyancy::ShipInput;
+use swell_shared::hash::IdSet;
 use swell_shared::net::protocol::{ClientHello, ClientMessage, ClockPong, Event, ServerMessage};
 use swell_shared::net::{codec, packed};
 use swell_shared::WorldTime;
@@ -63,7 +64,7 @@ pub(super) struct Session {
     pub interest: Interest,
     /// The ships whose classes it was told (in a `ShipClasses` before the first snapshot
     /// that carried each); a ship that leaves the world leaves the set.
-    pub classes_told: HashSet<u32>,
+    pub classes_told: IdSet,
     /// Its packed snapshots' baselines and history.
     pub packed: packed::Sender,
     /// Whether a datagram of it was taken (a ping or an input): snapshots go only to a
@@ -91,7 +92,7 @@ impl Session {
             abuse: Abuse::new(now),
             blocked_since: None,
             interest: Interest::default(),
-            classes_told: HashSet::new(),
+            classes_told: IdSet::default(),
             packed: packed::Sender::new(),
             heard: false,
         }

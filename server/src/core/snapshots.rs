@@ -40,7 +40,25 @@ struct TickPredictions<'a> {
     time_us: i64,
     model: Model,
     /// Per frame ship, per age `1..=SHARED_AGES`.
-    slots: Vec<[Slot; SHARED_AGES]>,
+    slots: &'a [[Slot; SHARED_AGES]],
+}
+
+/// The slots of [`TickPredictions`], kept by the server from tick to tick: a world of 1,000
+/// ships has 8,000 of them (over half a megabyte), which a tick would otherwise allocate,
+/// fault in and fill again.
+#[derive(Debug, Default)]
+pub(super) struct PredictionSlots(Vec<[Slot; SHARED_AGES]>);
+
+impl PredictionSlots {
+    /// `n` rows of empty slots.
+    fn empty(&mut self, n: usize) -> &[[Slot; SHARED_AGES]] {
+        self.0.truncate(n);
+        for slot in self.0.iter_mut().flatten() {
+            slot.take();
+        }
+        self.0.resize_with(n, || std::array::from_fn(|_| OnceLock::new()));
+        &self.0
+    }
 }
 
 impl Predictions for TickPredictions<'_> {
@@ -111,22 +129,20 @@ impl Server {
         let max_abs = snapshot.ships.iter().map(|x| x.position[0].abs().max(x.position[1].abs())).fold(0.0, f64::max);
         let full_bits = packed::full_bits_max(max_id, max_abs);
         let tick_us = self.config.tick_us;
-        let shared = TickPredictions {
-            frame: &frame,
-            tick,
-            time_us,
-            model,
-            slots: (0..frame.ships.len()).map(|_| std::array::from_fn(|_| OnceLock::new())).collect(),
-        };
+        let shared =
+            TickPredictions { frame: &frame, tick, time_us, model, slots: self.predictions.empty(frame.ships.len()) };
         let mut playing: Vec<_> = self.clients.sessions.iter_mut().filter(|(_, s)| s.served()).collect();
         let one = |(client, s): &mut (&ClientId, &mut Session)| {
             let bits = ship_bits_budget(r.tick_budget(tick_us, s.max_datagram));
             let own = s.ship();
             let (interest, sender) = (&mut s.interest, &s.packed);
-            let cost = |i: usize| sender.cost_bits_shared(tick, time_us, frame.ships[i].id, &codes[i], &model, &shared);
+            let cost = |ships: &[u32], out: &mut Vec<usize>| {
+                let ships = ships.iter().map(|&i| (frame.ships[i as usize].id, &codes[i as usize]));
+                sender.cost_bits_many(tick, time_us, ships, &model, &shared, out);
+            };
             // A client whose ship is not in this tick's frame sees around the origin.
             let mut chosen = interest.choose(&frame, own, [0.0; 2], r.view_radius_m, bits, full_bits, cost);
-            chosen.sort_unstable_by_key(|&i| frame.ships[i].id);
+            interest.order_by_id(&frame, &mut chosen);
             // The classes of ships it sees for the first time go first, on the stream.
             let untold: Vec<ShipClassOf> = chosen
                 .iter()

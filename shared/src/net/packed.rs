@@ -11,7 +11,11 @@
 //! answers with an [`Ack`] (the newest tick it decoded and a mask of the 32 before), which
 //! rides in its datagrams. On an ack the sender takes each ship's state in those ticks as
 //! that ship's baseline: a state the client provably holds. A forged ack (a tick never sent,
-//! or long gone) names no stored tick and changes nothing.
+//! or long gone) names no stored tick and changes nothing. A ship's baseline only moves
+//! forward (a forgotten ship's acks of ticks before the forget are ignored), so a receiver
+//! drops a ship's states older than [`REORDER_TICKS`] before the newest baseline it was sent
+//! against: it holds a few states a ship, not [`HISTORY_TICKS`] of them, and a snapshot
+//! overtaken by more than that is [`PackedError::Stale`], no news.
 //!
 //! **Prediction.** Against a baseline the sender does not send the state but its difference
 //! from the baseline advanced to this tick by the shared sailing model
@@ -37,12 +41,13 @@
 //! a baseline it does not hold is [`PackedError::NoBaseline`], and bits left over are
 //! [`PackedError::Trailing`].
 
-use std::collections::{HashMap, VecDeque};
+use std::collections::VecDeque;
 use std::f64::consts::{PI, TAU};
 
 use super::bits::{gamma_bits, BitError, BitReader, BitWriter};
 use crate::buoyancy::sailing::{self, SailParams, SailState, ShipInput};
 use crate::buoyancy::Wind;
+use crate::hash::IdMap;
 
 /// Position steps per metre.
 pub const POS_PER_M: f64 = 128.0;
@@ -55,6 +60,12 @@ pub const CELL_BITS: u32 = 18;
 /// Ticks a sender keeps what it sent, and a receiver keeps what it decoded (beyond each
 /// ship's newest state).
 pub const HISTORY_TICKS: u64 = 64;
+/// Ticks of a ship's states a receiver keeps before the oldest baseline the sender may
+/// still use (the newest it was sent against), so that a snapshot overtaken by up to about
+/// this many ticks of newer ones still decodes.
+pub const REORDER_TICKS: u64 = 4;
+/// Ships whose baselines [`Sender::cost_bits_many`] looks up together.
+pub const COST_LOOKAHEAD: usize = 16;
 /// Most ships in one packed snapshot.
 pub const MAX_PACKED_SHIPS: u64 = 65_536;
 /// Largest |position| coded, m (the protocol's bound).
@@ -170,7 +181,8 @@ pub enum PackedError {
     /// A tick already decoded.
     #[error("packed ships: tick {0} already decoded")]
     Duplicate(u64),
-    /// A tick older than every one the receiver holds.
+    /// A tick older than every one the receiver holds, or a delta against a state older
+    /// than the ones it keeps of that ship (a snapshot overtaken by newer ones).
     #[error("packed ships: tick {0} is older than the history")]
     Stale(u64),
     /// Bits left after the last ship.
@@ -274,7 +286,10 @@ pub struct Sender {
     /// What was sent at each recent tick, oldest first: (tick, time, ships).
     history: VecDeque<Sent>,
     /// Each ship's baseline, last tick sent and kept prediction.
-    held: crate::hash::IdMap<Held>,
+    held: IdMap<Held>,
+    /// Ships forgotten, each with the newest tick sent when it was: an ack of that tick or
+    /// an older one, arriving late, gives it no baseline (the client forgot it too).
+    forgotten: IdMap<u64>,
     /// What it sent.
     pub counts: SenderCounts,
 }
@@ -335,6 +350,10 @@ impl Sender {
         while self.history.len() as u64 > HISTORY_TICKS {
             self.history.pop_front();
         }
+        if !self.forgotten.is_empty() {
+            let oldest = self.history.front().map_or(0, |h| h.tick);
+            self.forgotten.retain(|_, &mut newest| newest >= oldest);
+        }
         w.finish()
     }
 
@@ -356,18 +375,55 @@ impl Sender {
         model: &Model,
         shared: &dyn Predictions,
     ) -> usize {
-        let body = match self.held.get(&id) {
-            Some(held) => match held.baseline(tick) {
-                Some(b) => {
-                    let p = shared.predict(id, b.tick, b.time_us, &b.code, time_us, model);
-                    delta_bits(tick, &b, code, &p).min(full_body_bits(code))
-                }
-                None => full_body_bits(code),
-            },
+        self.cost_of(tick, time_us, id, code, self.held.get(&id), model, shared)
+    }
+
+    /// [`Self::cost_bits_shared`] of each of `ships`, pushed onto `out` in order. The
+    /// baselines of up to [`COST_LOOKAHEAD`] ships are looked up before any of their costs
+    /// is counted, so that the lookups, each likely a cache miss on a server (hundreds of
+    /// clients' baselines do not stay in the cache from one tick to the next), overlap.
+    pub fn cost_bits_many<'c>(
+        &self,
+        tick: u64,
+        time_us: i64,
+        ships: impl IntoIterator<Item = (u32, &'c SailCode)>,
+        model: &Model,
+        shared: &dyn Predictions,
+        out: &mut Vec<usize>,
+    ) {
+        let mut ships = ships.into_iter().peekable();
+        while ships.peek().is_some() {
+            let mut held: [Option<(u32, &SailCode, Option<&Held>)>; COST_LOOKAHEAD] = [None; COST_LOOKAHEAD];
+            for (slot, (id, code)) in held.iter_mut().zip(ships.by_ref()) {
+                *slot = Some((id, code, self.held.get(&id)));
+            }
+            for &(id, code, h) in held.iter().flatten() {
+                out.push(self.cost_of(tick, time_us, id, code, h, model, shared));
+            }
+        }
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    fn cost_of(
+        &self,
+        tick: u64,
+        time_us: i64,
+        id: u32,
+        code: &SailCode,
+        held: Option<&Held>,
+        model: &Model,
+        shared: &dyn Predictions,
+    ) -> usize {
+        let body = match held.and_then(|h| h.baseline(tick)) {
+            Some(b) => {
+                let p = shared.predict(id, b.tick, b.time_us, &b.code, time_us, model);
+                delta_bits(tick, &b, code, &p).min(full_body_bits(code))
+            }
             None => full_body_bits(code),
         };
         gamma_bits(u64::from(id)) + body
     }
+
     /// Takes the client's ack: each ship in the acknowledged ticks gets that state as its
     /// baseline if it is newer than the one it has. A tick is taken once, however many acks
     /// name it.
@@ -383,7 +439,13 @@ impl Sender {
                 continue;
             }
             self.counts.acks += 1;
+            // Every ship's entry is read first: those reads' cache misses overlap, where the
+            // updates below would each wait on its own.
+            std::hint::black_box(sent.ships.iter().filter(|(id, _)| self.held.contains_key(id)).count());
             for &(id, code) in &sent.ships {
+                if !self.forgotten.is_empty() && self.forgotten.get(&id).is_some_and(|&newest| t <= newest) {
+                    continue;
+                }
                 let held = self.held.entry(id).or_default();
                 if held.base.is_none_or(|b| b.tick < t) {
                     held.base = Some(Base { tick: t, time_us: sent.time_us, code });
@@ -392,9 +454,14 @@ impl Sender {
         }
     }
 
-    /// Forgets a ship (out of the client's view, or gone): it is sent whole next time.
+    /// Forgets a ship (out of the client's view, or gone): it is sent whole next time, and
+    /// no ack of a tick sent before gives it a baseline again (the client drops what it had
+    /// of the ship, so such a baseline would be one it no longer holds).
     pub fn forget(&mut self, id: u32) {
         self.held.remove(&id);
+        if let Some(newest) = self.history.back().map(|h| h.tick) {
+            self.forgotten.insert(id, newest);
+        }
     }
 }
 
@@ -483,10 +550,13 @@ fn from_tick(c: &VecDeque<(u64, i64, SailCode)>, tick: u64) -> usize {
 /// The client's side (see the module docs).
 #[derive(Debug, Default, Clone, PartialEq)]
 pub struct Receiver {
-    /// Each ship's decoded states, oldest first: (tick, time, code).
-    codes: HashMap<u32, VecDeque<(u64, i64, SailCode)>>,
+    /// Each ship's decoded states, oldest first: (tick, time, code). Ids are the server's
+    /// (a client's map of its own server's ships), so the hash is [`IdMap`]'s.
+    codes: IdMap<VecDeque<(u64, i64, SailCode)>>,
     /// Ticks decoded (the newest [`HISTORY_TICKS`]).
     decoded: VecDeque<u64>,
+    /// The newest tick when every ship's old states were last dropped.
+    swept: u64,
 }
 
 impl Receiver {
@@ -516,6 +586,8 @@ impl Receiver {
             return Err(PackedError::TooMany(n));
         }
         let mut out = Vec::with_capacity(n as usize);
+        // Per ship decoded, the tick of its baseline (none if sent whole).
+        let mut bases: Vec<Option<u64>> = Vec::with_capacity(n as usize);
         let mut prev: Option<u32> = None;
         let max_q = (MAX_POSITION_M * POS_PER_M) as i64;
         for _ in 0..n {
@@ -533,6 +605,7 @@ impl Receiver {
                 if xy.iter().any(|v| v.abs() > max_q) {
                     return Err(PackedError::Position { id });
                 }
+                bases.push(None);
                 SailCode {
                     x: xy[0],
                     y: xy[1],
@@ -544,13 +617,18 @@ impl Receiver {
             } else {
                 let age = r.gamma()?.saturating_add(1);
                 let at = tick.checked_sub(age).ok_or(PackedError::NoBaseline { id, tick: 0 })?;
-                let (_, t_base, base) = self
-                    .codes
-                    .get(&id)
-                    .and_then(|c| c.get(from_tick(c, at)))
-                    .filter(|e| e.0 == at)
-                    .copied()
-                    .ok_or(PackedError::NoBaseline { id, tick: at })?;
+                let held = self.codes.get(&id);
+                let Some((_, t_base, base)) = held.and_then(|c| c.get(from_tick(c, at))).filter(|e| e.0 == at).copied()
+                else {
+                    // Older than the oldest state kept of the ship: the states before a
+                    // baseline go once it is used (a sender's baselines only move forward),
+                    // so this snapshot was sent before one already decoded and comes late.
+                    if held.and_then(VecDeque::front).is_some_and(|e| at < e.0) {
+                        return Err(PackedError::Stale(tick));
+                    }
+                    return Err(PackedError::NoBaseline { id, tick: at });
+                };
+                bases.push(Some(at));
                 let mut p = base.predict((time_us - t_base) as f64 * 1e-6, model);
                 if r.bit()? {
                     (p.helm, p.sail) = (r.bits(8)? as u8 as i8, r.bits(8)? as u8);
@@ -572,22 +650,33 @@ impl Receiver {
         if !r.only_padding_left() {
             return Err(PackedError::Trailing(r.remaining()));
         }
-        // Commit.
+        // Commit. A ship keeps its states of the last HISTORY_TICKS ticks and always its
+        // newest, and none older than a baseline it was sent against: the sender's next
+        // baselines of it are that one or newer. The ships decoded drop their old states at
+        // once; every other ship's go once every HISTORY_TICKS ticks, so a decode touches the
+        // ships it decodes, not every ship the client has seen (a ship out of view holds at
+        // most HISTORY_TICKS + 1 states, and only its newest once two sweeps have passed).
         let newest = self.decoded.iter().copied().max().unwrap_or(0).max(tick);
-        for &(id, code) in &out {
+        let old = |c: &VecDeque<(u64, i64, SailCode)>| c.len() > 1 && c[0].0 + HISTORY_TICKS < newest;
+        for (&(id, code), &base) in out.iter().zip(&bases) {
             let c = self.codes.entry(id).or_default();
             c.insert(from_tick(c, tick), (tick, time_us, code));
+            while old(c) || base.is_some_and(|at| c.len() > 1 && c[0].0.saturating_add(REORDER_TICKS) < at) {
+                c.pop_front();
+            }
+        }
+        if newest >= self.swept.saturating_add(HISTORY_TICKS) {
+            self.swept = newest;
+            for c in self.codes.values_mut() {
+                while old(c) {
+                    c.pop_front();
+                }
+            }
         }
         self.decoded.push_back(tick);
         self.decoded.make_contiguous().sort_unstable();
         while self.decoded.len() as u64 > HISTORY_TICKS {
             self.decoded.pop_front();
-        }
-        // Keep each ship's states of the last HISTORY_TICKS ticks, and always its newest.
-        for c in self.codes.values_mut() {
-            while c.len() > 1 && c[0].0 + HISTORY_TICKS < newest {
-                c.pop_front();
-            }
         }
         Ok(out)
     }
@@ -895,9 +984,12 @@ mod tests {
         assert_eq!(b.bit_len(), 0);
     }
 
-    /// Snapshots delivered out of order (each held back up to three ticks) and duplicated:
-    /// whatever decodes is exactly what was sent, a duplicate is refused, and every snapshot
-    /// that arrives in order decodes.
+    /// Snapshots delivered out of order (most held back up to three ticks, one in ten by
+    /// twelve) and duplicated: whatever decodes is exactly what was sent, a duplicate is
+    /// refused, every snapshot that arrives in order decodes, every one overtaken by at most
+    /// three ticks of newer ones decodes too, and one that arrives later than the baselines
+    /// the receiver keeps is `Stale` (no news), never a fault (a client refuses a server on
+    /// a fault).
     #[test]
     fn reordered_and_duplicated_snapshots_decode_exactly_or_not_at_all() {
         let m = model();
@@ -907,24 +999,32 @@ mod tests {
         // (arrives at tick, tick, time, packet, what was sent)
         type InFlight = (u64, u64, i64, Vec<u8>, Vec<(u32, SailCode)>);
         let mut in_flight: Vec<InFlight> = Vec::new();
-        let (mut late, mut late_ok, mut newest) = (0, 0, 0u64);
+        let (mut late, mut late_ok, mut stale, mut newest) = (0, 0, 0, 0u64);
         for tick in 1..=300u64 {
             let ships = fleet.step(&m);
             let t_us = tick as i64 * 100_000;
             let packet = tx.encode(tick, t_us, &ships, &m);
-            let arrives = tick + rng.next() % 4;
+            let arrives = tick + if tick % 10 == 5 { 12 } else { rng.next() % 4 };
             in_flight.push((arrives, tick, t_us, packet, ships));
             let (now, later): (Vec<_>, Vec<_>) = in_flight.drain(..).partition(|p| p.0 <= tick);
             in_flight = later;
             for (_, k, t, packet, sent) in now {
                 let in_order = k > newest;
+                let overtaken_by = newest.saturating_sub(k);
+                let before = rx.clone();
                 match rx.decode(k, t, &packet, &m) {
                     Ok(got) => {
                         assert!(got == sent, "tick {k}: decoded something else");
                         late_ok += usize::from(!in_order);
                         assert_eq!(rx.decode(k, t, &packet, &m), Err(PackedError::Duplicate(k)));
                     }
-                    Err(e) => assert!(!in_order, "tick {k} arrived in order and failed: {e}"),
+                    Err(e) => {
+                        assert!(!in_order, "tick {k} arrived in order and failed: {e}");
+                        assert!(overtaken_by > 3, "tick {k} overtaken by {overtaken_by} ticks failed: {e}");
+                        assert_eq!(e, PackedError::Stale(k), "tick {k} overtaken by {overtaken_by} ticks");
+                        assert!(rx == before, "tick {k}: a refused snapshot changed the receiver");
+                        stale += 1;
+                    }
                 }
                 late += usize::from(!in_order);
                 newest = newest.max(k);
@@ -933,7 +1033,71 @@ mod tests {
                 }
             }
         }
-        assert!(late > 50 && late_ok > 25, "{late} late, {late_ok} of them decoded");
+        assert!(late > 50 && late_ok > 25 && stale >= 20, "{late} late, {late_ok} of them decoded, {stale} stale");
+    }
+
+    /// A ship the server forgets (it left the world; the client forgets it on the event)
+    /// gets no baseline from an ack of a tick sent before, however late that ack comes: it is
+    /// sent whole next, and its acks after that give it baselines again. The forgotten
+    /// entries go once their ticks leave the history.
+    #[test]
+    fn an_ack_from_before_a_forget_gives_no_baseline() {
+        let m = model();
+        let mut fleet = Fleet::new(3);
+        let (mut tx, mut rx) = (Sender::new(), Receiver::new());
+        let id = fleet.ships[1].0;
+        let mut tick = 0u64;
+        let mut send = |tx: &mut Sender, rx: &mut Receiver| {
+            tick += 1;
+            let ships = fleet.step(&m);
+            let packet = tx.encode(tick, tick as i64 * 100_000, &ships, &m);
+            (rx.decode(tick, tick as i64 * 100_000, &packet, &m), tick)
+        };
+        assert!(send(&mut tx, &mut rx).0.is_ok());
+        let late_ack = rx.ack().expect("tick 1 decoded");
+        tx.forget(id);
+        rx.forget(id);
+        tx.ack(late_ack); // it was in flight
+        let full = tx.counts.full;
+        let (got, _) = send(&mut tx, &mut rx);
+        assert!(got.is_ok(), "the ship sent against a baseline the client dropped: {got:?}");
+        assert_eq!(tx.counts.full, full + 1, "the forgotten ship alone goes whole");
+        tx.ack(rx.ack().unwrap());
+        let full = tx.counts.full;
+        assert!(send(&mut tx, &mut rx).0.is_ok());
+        assert_eq!(tx.counts.full, full, "an ack after the forget gives baselines again");
+        assert_eq!(tx.forgotten.len(), 1);
+        for _ in 0..HISTORY_TICKS {
+            assert!(send(&mut tx, &mut rx).0.is_ok());
+        }
+        assert!(tx.forgotten.is_empty(), "kept past its ticks: {:?}", tx.forgotten);
+    }
+
+    /// A receiver keeps of each ship no state older than `REORDER_TICKS` before the newest
+    /// baseline it was sent against (and always its newest): a client acking every tick holds
+    /// a few states a ship, not `HISTORY_TICKS` of them.
+    #[test]
+    fn a_receiver_drops_the_states_no_baseline_can_name() {
+        let m = model();
+        let mut fleet = Fleet::new(40);
+        let (mut tx, mut rx) = (Sender::new(), Receiver::new());
+        for tick in 1..=100u64 {
+            let ships = fleet.step(&m);
+            let t_us = tick as i64 * 100_000;
+            let packet = tx.encode(tick, t_us, &ships, &m);
+            rx.decode(tick, t_us, &packet, &m).unwrap();
+            // Acks a tick late, as a client's reach the server.
+            if tick > 1 {
+                let mut a = rx.ack().unwrap();
+                a.newest -= 1;
+                a.mask >>= 1;
+                tx.ack(a);
+            }
+        }
+        // Baselines two ticks old: states from REORDER_TICKS before those to the newest.
+        let most = rx.codes.values().map(VecDeque::len).max().unwrap();
+        assert_eq!(most as u64, REORDER_TICKS + 3, "states held of a ship");
+        assert_eq!(rx.codes.len(), 40);
     }
 
     /// Counting back from the newest state finds where a tick's states begin exactly as a
