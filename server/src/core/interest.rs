@@ -427,7 +427,7 @@ impl Interest {
         if let Some(i) = own_index {
             costs.clear();
             cost(&[i as u32], &mut costs);
-            let c = costs[0].min(full_bits);
+            let c = costs.first().map_or(full_bits, |&c| c.min(full_bits));
             if c <= bits {
                 used += c;
                 out.push(i);
@@ -635,6 +635,44 @@ mod tests {
             }
         }
         assert_eq!(Frame::new(1, 1, 0, &[], 2_000.0).index_of(0), None);
+    }
+
+    /// A frame's ships in any order choose the same ships as the same ships in id order,
+    /// tick after tick (the view is read by rank of id, not by position in the frame), and
+    /// `order_by_id` lists any choice by id.
+    #[test]
+    fn the_choice_does_not_depend_on_the_frames_order() {
+        let sorted: Vec<ShipState> =
+            (0..300u32).map(|i| ship(i * 2 + 1, f64::from(i % 17) * 90.0, f64::from(i / 17) * 90.0)).collect();
+        let mut shuffled = sorted.clone();
+        let mut x = 99u64;
+        for i in (1..shuffled.len()).rev() {
+            x = x.wrapping_mul(6_364_136_223_846_793_005).wrapping_add(1_442_695_040_888_963_407);
+            shuffled.swap(i, (x >> 33) as usize % (i + 1));
+        }
+        let cost = |ships: &[ShipState]| {
+            let ships = ships.to_vec();
+            move |is: &[u32], out: &mut Vec<usize>| {
+                out.extend(is.iter().map(|&i| 9 + ships[i as usize].id as usize % 50))
+            }
+        };
+        let (mut a, mut b) = (Interest::default(), Interest::default());
+        for k in 1..=20 {
+            let (fa, fb) = (
+                Frame::new(k, k as u64, k * 100_000, &sorted, 2_000.0),
+                Frame::new(k, k as u64, k * 100_000, &shuffled, 2_000.0),
+            );
+            let mut ca = a.choose(&fa, Some(41), [0.0; 2], 1_000.0, 2_500, 120, cost(&sorted));
+            let mut cb = b.choose(&fb, Some(41), [0.0; 2], 1_000.0, 2_500, 120, cost(&shuffled));
+            let ids = |f: &Frame, c: &[usize]| c.iter().map(|&i| f.ships[i].id).collect::<Vec<_>>();
+            assert_eq!(ids(&fa, &ca), ids(&fb, &cb), "tick {k}");
+            assert!(ca.len() > 20 && ca.len() < a.in_view, "tick {k}: {} of {} in view", ca.len(), a.in_view);
+            a.order_by_id(&fa, &mut ca);
+            b.order_by_id(&fb, &mut cb);
+            let (ia, ib) = (ids(&fa, &ca), ids(&fb, &cb));
+            assert!(ib.windows(2).all(|w| w[0] < w[1]), "tick {k}: {ib:?}");
+            assert_eq!(ia, ib, "tick {k}");
+        }
     }
 
     /// Every choice fits its budget, sends its own ship first, and at least `m` by age.
