@@ -827,6 +827,10 @@ mod tests {
             let max_abs = fleet.ships.iter().map(|s| s.1.x.abs().max(s.1.y.abs())).fold(0.0, f64::max);
             let full = full_bits_max(max_id, max_abs);
             let costs: Vec<usize> = ships.iter().map(|(id, c)| tx.cost_bits(tick, t_us, *id, c, &m)).collect();
+            // Counted many at a time (120 ships: several lookahead batches), the same.
+            let mut many = Vec::new();
+            tx.cost_bits_many(tick, t_us, ships.iter().map(|(id, c)| (*id, c)), &m, &OwnPredictions, &mut many);
+            assert_eq!(many, costs, "tick {tick}");
             assert!(costs.iter().all(|&c| c <= full), "tick {tick}: a cost over {full} bits: {costs:?}");
             let bound = gamma_bits(ships.len() as u64) + costs.iter().sum::<usize>() + 7;
             let packet = tx.encode(tick, t_us, &ships, &m);
@@ -851,6 +855,10 @@ mod tests {
             let ships = fleet.step(&m);
             let t_us = tick as i64 * 100_000;
             let costs: Vec<usize> = ships.iter().map(|(id, c)| tx.cost_bits(tick, t_us, *id, c, &m)).collect();
+            // Counted many at a time (120 ships: several lookahead batches), the same.
+            let mut many = Vec::new();
+            tx.cost_bits_many(tick, t_us, ships.iter().map(|(id, c)| (*id, c)), &m, &OwnPredictions, &mut many);
+            assert_eq!(many, costs, "tick {tick}");
             // Every fifth tick is encoded in another wind than its costs were counted in.
             let enc = if tick % 5 == 0 { gusty } else { m };
             let before = tx.counts;
@@ -872,6 +880,29 @@ mod tests {
             }
             tx.ack(rx.ack().unwrap());
         }
+    }
+
+    /// An encoder skips a ship listed out of id order (its entries must rise), counts the
+    /// deltas whose prediction was exact, and keeps `HISTORY_TICKS` ticks of what it sent, no
+    /// more.
+    #[test]
+    fn the_encoder_skips_ids_out_of_order_counts_exact_deltas_and_bounds_its_history() {
+        let m = model();
+        let mut fleet = Fleet::new(4);
+        let (mut tx, mut rx) = (Sender::new(), Receiver::new());
+        let ships = fleet.step(&m);
+        let (a, b, c, d) = (ships[0], ships[1], ships[2], ships[3]);
+        let packet = tx.encode(1, 100_000, &[b, a, b, c, d], &m);
+        assert_eq!(rx.decode(1, 100_000, &packet, &m).unwrap(), vec![b, c, d]);
+        for tick in 2..=200u64 {
+            tx.ack(rx.ack().unwrap());
+            let ships = fleet.step(&m);
+            let packet = tx.encode(tick, tick as i64 * 100_000, &ships, &m);
+            rx.decode(tick, tick as i64 * 100_000, &packet, &m).unwrap();
+        }
+        let n = tx.counts;
+        assert!(n.exact > 100 && n.exact <= n.delta, "{n:?}");
+        assert_eq!(tx.history.len() as u64, HISTORY_TICKS);
     }
 
     /// A whole ship's entry is exactly `full_body_bits` and its id's code, `cost_bits` is
