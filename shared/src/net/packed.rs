@@ -882,6 +882,46 @@ mod tests {
         }
     }
 
+    /// What a sender may still name, a receiver still holds: a baseline exactly
+    /// `HISTORY_TICKS` old (every ack since lost), and a ship's only state however old, when
+    /// the ship was not sent since (a sender uses its last state sent as the baseline).
+    #[test]
+    fn the_oldest_baselines_a_sender_names_still_decode() {
+        let m = model();
+        let mut fleet = Fleet::new(3);
+        let quiet = fleet.ships[1].0;
+        let (mut tx, mut rx) = (Sender::new(), Receiver::new());
+        let send = |tx: &mut Sender, rx: &mut Receiver, tick: u64, ships: &[(u32, SailCode)]| {
+            let packet = tx.encode(tick, tick as i64 * 100_000, ships, &m);
+            let got = rx.decode(tick, tick as i64 * 100_000, &packet, &m);
+            assert_eq!(got.as_deref(), Ok(ships), "tick {tick}");
+        };
+        send(&mut tx, &mut rx, 1, &fleet.step(&m));
+        tx.ack(rx.ack().unwrap());
+        // Acks of ticks 2 to 64 lost: at tick 65 the baseline is 64 ticks old.
+        let mut last = Vec::new();
+        for tick in 2..=HISTORY_TICKS + 1 {
+            last = fleet.step(&m);
+            send(&mut tx, &mut rx, tick, &last);
+        }
+        assert_eq!((tx.counts.full, tx.counts.delta), (3, 3 * HISTORY_TICKS), "every later ship against tick 1");
+        tx.ack(rx.ack().unwrap());
+        // One ship not sent for 150 ticks (two sweeps and more), then in the state its last
+        // one predicts, against that one.
+        let (t0, at) = (HISTORY_TICKS + 1, last.iter().find(|s| s.0 == quiet).unwrap().1);
+        for tick in t0 + 1..t0 + 151 {
+            let ships: Vec<_> = fleet.step(&m).into_iter().filter(|s| s.0 != quiet).collect();
+            send(&mut tx, &mut rx, tick, &ships);
+            tx.ack(rx.ack().unwrap());
+        }
+        let full = tx.counts.full;
+        let tick = t0 + 151;
+        let mut ships = fleet.step(&m);
+        ships.iter_mut().filter(|s| s.0 == quiet).for_each(|s| s.1 = at.predict(151.0 * 0.1, &m));
+        send(&mut tx, &mut rx, tick, &ships);
+        assert_eq!(tx.counts.full, full, "the quiet ship went whole");
+    }
+
     /// An encoder skips a ship listed out of id order (its entries must rise), counts the
     /// deltas whose prediction was exact, and keeps `HISTORY_TICKS` ticks of what it sent, no
     /// more.
