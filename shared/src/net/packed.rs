@@ -905,10 +905,13 @@ mod tests {
             send(&mut tx, &mut rx, tick, &last);
         }
         assert_eq!((tx.counts.full, tx.counts.delta), (3, 3 * HISTORY_TICKS), "every later ship against tick 1");
+        // A fresh client: one ship sent once, whole, then not for 150 ticks (two sweeps and
+        // more), then in the state that one predicts, against it.
+        let (mut tx, mut rx) = (Sender::new(), Receiver::new());
+        let t0 = 1;
+        send(&mut tx, &mut rx, t0, &last);
         tx.ack(rx.ack().unwrap());
-        // One ship not sent for 150 ticks (two sweeps and more), then in the state its last
-        // one predicts, against that one.
-        let (t0, at) = (HISTORY_TICKS + 1, last.iter().find(|s| s.0 == quiet).unwrap().1);
+        let at = last.iter().find(|s| s.0 == quiet).unwrap().1;
         for tick in t0 + 1..t0 + 151 {
             let ships: Vec<_> = fleet.step(&m).into_iter().filter(|s| s.0 != quiet).collect();
             send(&mut tx, &mut rx, tick, &ships);
@@ -924,7 +927,7 @@ mod tests {
 
     /// An encoder skips a ship listed out of id order (its entries must rise), counts the
     /// deltas whose prediction was exact, and keeps `HISTORY_TICKS` ticks of what it sent, no
-    /// more.
+    /// more; its receiver keeps as many ticks decoded.
     #[test]
     fn the_encoder_skips_ids_out_of_order_counts_exact_deltas_and_bounds_its_history() {
         let m = model();
@@ -943,6 +946,7 @@ mod tests {
         let n = tx.counts;
         assert!(n.exact > 100 && n.exact <= n.delta, "{n:?}");
         assert_eq!(tx.history.len() as u64, HISTORY_TICKS);
+        assert_eq!(rx.decoded.len() as u64, HISTORY_TICKS, "the receiver's ticks decoded");
     }
 
     /// A whole ship's entry is exactly `full_body_bits` and its id's code, `cost_bits` is
