@@ -315,6 +315,33 @@ impl<'a> Frame<'a> {
         self.index_of(id).map(|i| &self.ships[i])
     }
 
+    /// `marks` cleared to one bit per ship of this frame, by rank in id order.
+    fn clear_marks(&self, marks: &mut Vec<u64>) {
+        marks.clear();
+        marks.resize(self.ships.len().div_ceil(64), 0);
+    }
+
+    /// Marks frame ship `i` (by its rank in id order) in `marks` from [`Self::clear_marks`].
+    fn mark(&self, marks: &mut [u64], i: usize) {
+        let rank = self.rank[i] as usize;
+        marks[rank / 64] |= 1 << (rank % 64);
+    }
+
+    /// The `(id, index into ships)` of the ships marked in `marks`, in increasing order of
+    /// id: the marks read in order, so without a sort.
+    fn marked<'m>(&'m self, marks: &'m [u64]) -> impl Iterator<Item = (u32, u32)> + 'm {
+        marks.iter().enumerate().flat_map(move |(w, &word)| {
+            let mut bits = word;
+            std::iter::from_fn(move || {
+                (bits != 0).then(|| {
+                    let rank = w * 64 + bits.trailing_zeros() as usize;
+                    bits &= bits - 1;
+                    self.by_id[rank]
+                })
+            })
+        })
+    }
+
     /// Where ship `id` is in [`Frame::ships`], if it is in the frame.
     pub fn index_of(&self, id: u32) -> Option<usize> {
         if !self.dense.is_empty() {
@@ -330,21 +357,12 @@ impl Interest {
     /// id, as a packed snapshot lists them: by marks of their ranks in id order, so without
     /// a sort.
     pub fn order_by_id(&mut self, frame: &Frame, chosen: &mut Vec<usize>) {
-        let marks = &mut self.marks;
-        marks.clear();
-        marks.resize(frame.ships.len().div_ceil(64), 0);
+        frame.clear_marks(&mut self.marks);
         for &i in chosen.iter() {
-            let rank = frame.rank[i] as usize;
-            marks[rank / 64] |= 1 << (rank % 64);
+            frame.mark(&mut self.marks, i);
         }
         chosen.clear();
-        for (w, &word) in marks.iter().enumerate() {
-            let mut bits = word;
-            while bits != 0 {
-                chosen.push(frame.by_id[w * 64 + bits.trailing_zeros() as usize].1 as usize);
-                bits &= bits - 1;
-            }
-        }
+        chosen.extend(frame.marked(&self.marks).map(|(_, i)| i as usize));
     }
 
     /// The ships to send this tick to a client whose ship is `own` (if it is in the frame),
@@ -370,16 +388,14 @@ impl Interest {
         // The ships in view (its own excluded), marked by their rank in id order, so that
         // reading the marks in order gives them by id without a sort.
         let mut marks = std::mem::take(&mut self.marks);
-        marks.clear();
-        marks.resize(frame.ships.len().div_ceil(64), 0);
+        frame.clear_marks(&mut marks);
         let r2 = r * r;
         let d2 = |s: &ShipState| (s.position[0] - centre[0]).powi(2) + (s.position[1] - centre[1]).powi(2);
         frame.index.near(centre, r, |i| {
             let s = &frame.ships[i];
             let inside = d2(s) <= r2; // false for NaN
             if inside && Some(s.id) != own {
-                let rank = frame.rank[i] as usize;
-                marks[rank / 64] |= 1 << (rank % 64);
+                frame.mark(&mut marks, i);
             }
         });
         // Each ship in view gets its weight, walking the old tracks (by id) in step; the
@@ -390,29 +406,24 @@ impl Interest {
         tracks.clear();
         let mut old = self.tracks.iter().peekable();
         let mut last: Option<u32> = None;
-        for (w, &word) in marks.iter().enumerate() {
-            let mut bits = word;
-            while bits != 0 {
-                let (id, i) = frame.by_id[w * 64 + bits.trailing_zeros() as usize];
-                bits &= bits - 1;
-                if last == Some(id) {
-                    continue; // a frame holds an id once; if not, one of them is kept
-                }
-                last = Some(id);
-                while old.next_if(|t| t.0 < id).is_some() {}
-                let fresh = Track { priority: PRIORITY_NEW, rank: 2 * k + 1, seen: k, sent: None };
-                let mut t = match old.next_if(|t| t.0 == id) {
-                    // Out of view for a while and back: new to the view again.
-                    Some(&(_, t)) if t.seen >= k - 1 => t,
-                    _ => fresh,
-                };
-                t.seen = k;
-                let s = &frame.ships[i as usize];
-                let drift = t.sent.as_ref().map_or(0.0, |sent| drift(sent, s, frame.time_us));
-                t.priority += weight(d2(s).sqrt(), r, frame.speed[i as usize], drift);
-                cands.push(Candidate { rank: t.rank, id, priority: t.priority, index: i, track: tracks.len() as u32 });
-                tracks.push((id, t));
+        for (id, i) in frame.marked(&marks) {
+            if last == Some(id) {
+                continue; // a frame holds an id once; if not, one of them is kept
             }
+            last = Some(id);
+            while old.next_if(|t| t.0 < id).is_some() {}
+            let fresh = Track { priority: PRIORITY_NEW, rank: 2 * k + 1, seen: k, sent: None };
+            let mut t = match old.next_if(|t| t.0 == id) {
+                // Out of view for a while and back: new to the view again.
+                Some(&(_, t)) if t.seen >= k - 1 => t,
+                _ => fresh,
+            };
+            t.seen = k;
+            let s = &frame.ships[i as usize];
+            let drift = t.sent.as_ref().map_or(0.0, |sent| drift(sent, s, frame.time_us));
+            t.priority += weight(d2(s).sqrt(), r, frame.speed[i as usize], drift);
+            cands.push(Candidate { rank: t.rank, id, priority: t.priority, index: i, track: tracks.len() as u32 });
+            tracks.push((id, t));
         }
         self.spare = std::mem::replace(&mut self.tracks, tracks);
         self.marks = marks;
