@@ -4,9 +4,9 @@
 //! swarm's hundreds of sessions. Linux gives a socket 208 KiB of receive buffer by default
 //! (`net.core.rmem_default`), which a swarm of 500 clients, taking about 6 MB of snapshots a
 //! second, fills in 35 ms; whatever arrives while the buffer is full is dropped by the
-//! kernel (`RcvbufErrors` in `/proc/net/snmp`, a socket's `drops` in `/proc/net/udp`). In a
-//! 500-client run on this 2-core machine the swarm's socket dropped 54,433 datagrams and the
-//! server's 5,944, and the clients' snapshot gaps and staleness were those drops.
+//! kernel (`RcvbufErrors` in `/proc/net/snmp`, a socket's `drops` in `/proc/net/udp`). 38 s
+//! into a 500-client run on this 2-core machine the swarm's socket had dropped 54,433
+//! datagrams and the server's 5,944, and the clients' snapshot gaps were those drops.
 //! [`endpoint`] asks for [`RECV_BUFFER_BYTES`]; the kernel grants at most
 //! `net.core.rmem_max` (4 MiB here, often 208 KiB elsewhere: raise it with `sysctl -w
 //! net.core.rmem_max=...` for a busy server), and a refusal is logged, not an error.
