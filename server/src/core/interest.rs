@@ -369,7 +369,7 @@ impl Interest {
     /// as indices into [`Frame::ships`], within `bits` (see [`ship_bits_budget`]): its own
     /// first, then by age, then by priority. `cost(ships, out)` pushes onto `out` what each
     /// frame ship of `ships` costs this client, at most `full_bits` (it is asked for a few
-    /// at a time: see [`COST_BATCH`]). The view is centred on its own ship, or on `fallback`
+    /// at a time, 16 ships a batch). The view is centred on its own ship, or on `fallback`
     /// when the frame does not hold it.
     #[allow(clippy::too_many_arguments)]
     pub fn choose(
