@@ -161,6 +161,9 @@ async fn accept_loop(endpoint: quinn::Endpoint, tx: mpsc::Sender<ToDriver>) {
     }
 }
 
+/// Messages the driver takes from its queue at once, after the one that woke it.
+const DRAIN: usize = 64;
+
 /// The task that owns the core.
 struct Driver {
     core: Server,
@@ -189,7 +192,18 @@ impl Driver {
             let wake = self.core.poll_timeout().map(|t| tokio::time::Instant::from_std(self.clock.instant_at(t)));
             tokio::select! {
                 m = self.rx.recv() => match m {
-                    Some(m) => self.take(m),
+                    Some(m) => {
+                        self.take(m);
+                        // What else is waiting, taken before the loop asks the core for its
+                        // next deadline again (a question over every session) and sets up
+                        // its wake-ups: 500 clients' datagrams are some 5,000 messages a
+                        // second. At most `DRAIN` of them, so a due tick waits for a few
+                        // microseconds at most.
+                        for _ in 0..DRAIN {
+                            let Ok(m) = self.rx.try_recv() else { break };
+                            self.take(m);
+                        }
+                    }
                     None => return "stopped",
                 },
                 _ = sleep_until(wake) => {

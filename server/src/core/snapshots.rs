@@ -11,7 +11,7 @@ use rayon::prelude::*;
 use std::sync::OnceLock;
 use swell_shared::net::codec;
 
-use swell_shared::net::packed::{self, Model, Predictions, SailCode};
+use swell_shared::net::packed::{self, Model, Planned, Predictions, SailCode};
 use swell_shared::net::protocol::{Event, PackedSnapshot, SeaProbe, ServerMessage, ShipClassOf};
 
 use swell_shared::net::validate::MAX_SHIPS;
@@ -132,13 +132,24 @@ impl Server {
         let shared =
             TickPredictions { frame: &frame, tick, time_us, model, slots: self.predictions.empty(frame.ships.len()) };
         let mut playing: Vec<_> = self.clients.sessions.iter_mut().filter(|(_, s)| s.served()).collect();
-        let one = |(client, s): &mut (&ClientId, &mut Session)| {
+        // `plans` is a thread's table of the entries as counted, by frame index, which the
+        // encoder writes without counting them again (it checks that each is this client's).
+        let one = |plans: &mut Vec<Planned>, (client, s): &mut (&ClientId, &mut Session)| {
             let bits = ship_bits_budget(r.tick_budget(tick_us, s.max_datagram));
             let own = s.ship();
             let (interest, sender) = (&mut s.interest, &s.packed);
+            if plans.len() < frame.ships.len() {
+                plans.resize(frame.ships.len(), Planned::default());
+            }
             let cost = |ships: &[u32], out: &mut Vec<usize>| {
+                let mut at = ships.iter();
                 let ships = ships.iter().map(|&i| (frame.ships[i as usize].id, &codes[i as usize]));
-                sender.cost_bits_many(tick, time_us, ships, &model, &shared, out);
+                sender.plan_many(tick, time_us, ships, &model, &shared, |p| {
+                    if let Some(&i) = at.next() {
+                        plans[i as usize] = p;
+                    }
+                    out.push(p.bits());
+                });
             };
             // A client whose ship is not in this tick's frame sees around the origin.
             let mut chosen = interest.choose(&frame, own, [0.0; 2], r.view_radius_m, bits, full_bits, cost);
@@ -149,9 +160,9 @@ impl Server {
                 .filter(|&&i| s.classes_told.insert(frame.ships[i].id))
                 .map(|&i| ShipClassOf { id: frame.ships[i].id, class: classes[i].to_string() })
                 .collect();
-            let ships: Vec<(u32, SailCode)> = chosen.iter().map(|&i| (frame.ships[i].id, codes[i])).collect();
             let probe = own.and_then(|id| frame.index_of(id)).map(|i| probes[i]);
-            let bytes = s.packed.encode_shared(tick, time_us, &ships, &model, &shared);
+            let entries = chosen.iter().map(|&i| &plans[i]);
+            let bytes = s.packed.encode_planned(tick, time_us, entries, &model, &shared);
             let message =
                 ServerMessage::Snapshot(PackedSnapshot { tick, server_time_us: time_us, wind, probe, ships: bytes });
             let datagram = match codec::encode(&message) {
@@ -165,9 +176,10 @@ impl Server {
         // machine (handshakes on every core) is milliseconds: only many clients are worth it.
         type Sends = (ClientId, Vec<ShipClassOf>, Option<Vec<u8>>);
         let sends: Vec<Sends> = if playing.len() >= PARALLEL_CLIENTS {
-            playing.par_iter_mut().map(one).collect()
+            playing.par_iter_mut().map_init(Vec::new, one).collect()
         } else {
-            playing.iter_mut().map(one).collect()
+            let mut plans = Vec::new();
+            playing.iter_mut().map(|c| one(&mut plans, c)).collect()
         };
         for (client, untold, datagram) in sends {
             for ships in untold.chunks(MAX_SHIPS) {

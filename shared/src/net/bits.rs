@@ -26,6 +26,89 @@ pub fn signed_bits(v: i64) -> usize {
     gamma_bits(((v << 1) ^ (v >> 63)) as u64)
 }
 
+/// Where bits are written, most significant first: a [`BitWriter`], or a [`BitChunk`] that
+/// holds one short entry. The codes are defined once, here, for both.
+pub trait BitSink {
+    /// The low `count` bits of `value` (`count` <= 64).
+    fn bits(&mut self, value: u64, count: u32);
+
+    /// One bit.
+    fn bit(&mut self, b: bool) {
+        self.bits(u64::from(b), 1);
+    }
+
+    /// `v` (< 2^40) as an exp-Golomb code: `2 floor(log2(v + 1)) + 1` bits.
+    fn gamma(&mut self, v: u64) {
+        let x = v.min((1u64 << MAX_GAMMA_BITS) - 2) + 1;
+        let len = 64 - x.leading_zeros();
+        self.bits(0, len - 1);
+        self.bits(x, len);
+    }
+
+    /// A signed value (zigzag, then [`BitSink::gamma`]).
+    fn signed(&mut self, v: i64) {
+        self.gamma(((v << 1) ^ (v >> 63)) as u64);
+    }
+}
+
+impl BitSink for BitWriter {
+    fn bits(&mut self, value: u64, count: u32) {
+        BitWriter::bits(self, value, count);
+    }
+}
+
+/// Up to [`BitChunk::CAPACITY`] bits, most significant first, held in a register: one entry
+/// built whole without an allocation, kept, and later appended to a [`BitWriter`] by
+/// [`BitWriter::chunk`] exactly as if it had been written there. Bits past the capacity are
+/// not kept, and the chunk says it [overflowed](BitChunk::overflowed).
+#[derive(Debug, Default, Clone, Copy, PartialEq, Eq)]
+pub struct BitChunk {
+    acc: u128,
+    len: u32,
+    overflowed: bool,
+}
+
+impl BitChunk {
+    /// The most bits a chunk holds.
+    pub const CAPACITY: u32 = 128;
+
+    /// An empty chunk.
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// Bits held (those written, unless it overflowed).
+    pub fn len(&self) -> usize {
+        self.len as usize
+    }
+
+    /// Whether it holds no bits.
+    pub fn is_empty(&self) -> bool {
+        self.len == 0
+    }
+
+    /// Whether more than [`BitChunk::CAPACITY`] bits were written to it (it is then not
+    /// what was written, and must not be appended).
+    pub fn overflowed(&self) -> bool {
+        self.overflowed
+    }
+}
+
+impl BitSink for BitChunk {
+    fn bits(&mut self, value: u64, count: u32) {
+        if count == 0 {
+            return;
+        }
+        if self.overflowed || self.len + count > Self::CAPACITY {
+            self.overflowed = true;
+            return;
+        }
+        let v = if count == 64 { value } else { value & ((1u64 << count) - 1) };
+        self.acc = (self.acc << count) | u128::from(v);
+        self.len += count;
+    }
+}
+
 /// Writes bits most significant first.
 #[derive(Debug, Default, Clone)]
 pub struct BitWriter {
@@ -61,20 +144,27 @@ impl BitWriter {
 
     /// One bit.
     pub fn bit(&mut self, b: bool) {
-        self.bits(u64::from(b), 1);
+        BitSink::bit(self, b);
     }
 
     /// `v` (< 2^40) as an exp-Golomb code: `2 floor(log2(v + 1)) + 1` bits.
     pub fn gamma(&mut self, v: u64) {
-        let x = v.min((1u64 << MAX_GAMMA_BITS) - 2) + 1;
-        let len = 64 - x.leading_zeros();
-        self.bits(0, len - 1);
-        self.bits(x, len);
+        BitSink::gamma(self, v);
     }
 
     /// A signed value (zigzag, then [`BitWriter::gamma`]).
     pub fn signed(&mut self, v: i64) {
-        self.gamma(((v << 1) ^ (v >> 63)) as u64);
+        BitSink::signed(self, v);
+    }
+
+    /// What `chunk` holds, after what this writer holds.
+    pub fn chunk(&mut self, chunk: &BitChunk) {
+        if chunk.len > 64 {
+            self.bits((chunk.acc >> 64) as u64, chunk.len - 64);
+            self.bits(chunk.acc as u64, 64);
+        } else {
+            self.bits(chunk.acc as u64, chunk.len);
+        }
     }
 
     /// Empties the writer (keeping its allocation).
@@ -218,6 +308,75 @@ mod tests {
         }
         assert!(r.only_padding_left());
         assert_eq!(r.bits(8), Err(BitError::Exhausted));
+    }
+
+    /// A chunk appended is the same bits as the same calls made on the writer, wherever in a
+    /// byte the writer stands and whatever the chunk's length up to its capacity (fields of
+    /// 0 to 64 bits, codes, unmasked high bits); one bit past the capacity is an overflow.
+    #[test]
+    fn a_chunk_appended_is_what_the_writer_would_have_written() {
+        let mut x = 0x2545_f491_4f6c_dd1du64;
+        let mut next = || {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            x
+        };
+        for round in 0..2_000 {
+            let lead = (next() % 13) as u32;
+            let (mut direct, mut via) = (BitWriter::new(), BitWriter::new());
+            direct.bits(0x1fff, lead);
+            via.bits(0x1fff, lead);
+            let mut chunk = BitChunk::new();
+            let mut written = 0usize;
+            loop {
+                let (kind, v) = (next() % 4, next());
+                let (count, shift) = ((next() % 65) as u32, (next() % 64) as u32);
+                let bits = match kind {
+                    0 => count as usize,
+                    1 => gamma_bits(v >> shift),
+                    2 => signed_bits((v as i64) >> shift),
+                    _ => 1,
+                };
+                if written + bits > BitChunk::CAPACITY as usize {
+                    break;
+                }
+                written += bits;
+                match kind {
+                    0 => {
+                        direct.bits(v, count);
+                        chunk.bits(v, count);
+                    }
+                    1 => {
+                        direct.gamma(v >> shift);
+                        BitSink::gamma(&mut chunk, v >> shift);
+                    }
+                    2 => {
+                        direct.signed((v as i64) >> shift);
+                        BitSink::signed(&mut chunk, (v as i64) >> shift);
+                    }
+                    _ => {
+                        direct.bit(v & 1 == 1);
+                        BitSink::bit(&mut chunk, v & 1 == 1);
+                    }
+                }
+            }
+            assert!(!chunk.overflowed(), "round {round}");
+            assert_eq!(chunk.len(), direct.bit_len() - lead as usize, "round {round}");
+            via.chunk(&chunk);
+            via.bits(0b1011, 4);
+            direct.bits(0b1011, 4);
+            assert_eq!(via.finish(), direct.finish(), "round {round}: {written} bits after {lead}");
+        }
+        let mut full = BitChunk::new();
+        full.bits(u64::MAX, 64);
+        full.bits(u64::MAX, 64);
+        assert!(!full.overflowed() && full.len() == 128);
+        full.bit(true);
+        assert!(full.overflowed(), "129 bits held");
+        let mut w = BitWriter::new();
+        w.chunk(&BitChunk::new());
+        assert_eq!(w.bit_len(), 0);
     }
 
     #[test]

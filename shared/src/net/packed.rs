@@ -33,7 +33,9 @@
 //!
 //! **On the wire** since protocol 4: [`super::protocol::PackedSnapshot::ships`] holds these
 //! bits and [`super::protocol::Input::ack`] the acks; the server's budget counts each ship's
-//! bits ([`Sender::cost_bits`], with [`full_bits_max`] for the staleness bound), and a client
+//! bits ([`Sender::cost_bits`], with [`full_bits_max`] for the staleness bound; the server
+//! keeps each entry as counted, [`Sender::plan_many`], and writes it from there,
+//! [`Sender::encode_planned`]), and a client
 //! poses what it decodes on its own sea (`buoyancy::replica`). `swell-report replication`
 //! measures the codec on the server's simulation of a fleet.
 //!
@@ -43,8 +45,9 @@
 
 use std::collections::VecDeque;
 use std::f64::consts::{PI, TAU};
+use std::sync::atomic::{AtomicU64, Ordering};
 
-use super::bits::{gamma_bits, BitError, BitReader, BitWriter};
+use super::bits::{gamma_bits, BitChunk, BitError, BitReader, BitSink, BitWriter};
 use crate::buoyancy::sailing::{self, SailParams, SailState, ShipInput};
 use crate::buoyancy::Wind;
 use crate::hash::IdMap;
@@ -227,6 +230,62 @@ impl Predictions for OwnPredictions {
     }
 }
 
+/// A ship's entry as [`Sender::plan_many`] counted it for one client and tick, for
+/// [`Sender::encode_planned`] to write as counted.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Planned {
+    /// The sender's serial.
+    sender: u64,
+    tick: u64,
+    time_us: i64,
+    /// The tick of the baseline it was counted against.
+    base_tick: Option<u64>,
+    code: SailCode,
+    id: u32,
+    bits: u32,
+    /// Its entry's body, or `None` if the encoder must write it afresh.
+    body: Option<Body>,
+}
+
+impl Planned {
+    /// The bits this ship adds to the snapshot: its entry, and an id gap of at most its id
+    /// (what [`Sender::cost_bits`] counts).
+    pub fn bits(&self) -> usize {
+        self.bits as usize
+    }
+
+    /// The ship.
+    pub fn id(&self) -> u32 {
+        self.id
+    }
+}
+
+impl Default for Planned {
+    /// A plan of no tick, which no encoder uses (a place holder in a table of plans).
+    fn default() -> Planned {
+        let code = SailCode { x: 0, y: 0, heading: 0, speed: 0, helm: 0, sail: 0 };
+        Planned {
+            sender: u64::MAX,
+            tick: u64::MAX,
+            time_us: i64::MIN,
+            base_tick: None,
+            code,
+            id: 0,
+            bits: 0,
+            body: None,
+        }
+    }
+}
+
+/// An entry's body (after the id gap) as planned.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Body {
+    /// The delta's bits, mode bit first, and whether its prediction was exact.
+    Delta(BitChunk, bool),
+    /// The full state.
+    Full,
+}
+
 /// What a sender sent at one tick.
 #[derive(Debug)]
 struct Sent {
@@ -280,8 +339,11 @@ impl Held {
     }
 }
 
+/// Senders made so far in this process: each takes the next as its serial.
+static SENDERS: AtomicU64 = AtomicU64::new(0);
+
 /// The server's side of one client (see the module docs).
-#[derive(Debug, Default)]
+#[derive(Debug)]
 pub struct Sender {
     /// What was sent at each recent tick, oldest first: (tick, time, ships).
     history: VecDeque<Sent>,
@@ -292,6 +354,20 @@ pub struct Sender {
     forgotten: IdMap<u64>,
     /// What it sent.
     pub counts: SenderCounts,
+    /// This sender among the process's (a plan names the sender that made it).
+    serial: u64,
+}
+
+impl Default for Sender {
+    fn default() -> Self {
+        Sender {
+            history: VecDeque::new(),
+            held: IdMap::default(),
+            forgotten: IdMap::default(),
+            counts: SenderCounts::default(),
+            serial: SENDERS.fetch_add(1, Ordering::Relaxed),
+        }
+    }
 }
 
 impl Sender {
@@ -315,38 +391,87 @@ impl Sender {
         model: &Model,
         shared: &dyn Predictions,
     ) -> Vec<u8> {
-        let mut w = BitWriter::new();
-        let mut sent = Vec::with_capacity(ships.len());
+        self.encode_entries(tick, time_us, ships.iter().map(|&(id, code)| (id, code, None)), model, shared)
+    }
+
+    /// [`Self::encode_shared`] of the ships of `plans` (from [`Self::plan_many`] with this
+    /// tick's model, in increasing id order; others are skipped), each written as it was
+    /// counted. A plan that another sender made, or this one for another tick or time or
+    /// against another baseline than it holds now (an ack came since), is not used: that
+    /// ship is encoded afresh, so the bytes are always [`Self::encode_shared`]'s.
+    pub fn encode_planned<'p>(
+        &mut self,
+        tick: u64,
+        time_us: i64,
+        plans: impl ExactSizeIterator<Item = &'p Planned>,
+        model: &Model,
+        shared: &dyn Predictions,
+    ) -> Vec<u8> {
+        self.encode_entries(tick, time_us, plans.map(|p| (p.id, p.code, Some(p))), model, shared)
+    }
+
+    /// Writes the ships of `entries` in increasing id order (others are skipped), each
+    /// ship's entry from its plan when that plan is this sender's of this tick, and records
+    /// them as sent.
+    fn encode_entries<'p>(
+        &mut self,
+        tick: u64,
+        time_us: i64,
+        entries: impl ExactSizeIterator<Item = (u32, SailCode, Option<&'p Planned>)>,
+        model: &Model,
+        shared: &dyn Predictions,
+    ) -> Vec<u8> {
+        let mut kept = Vec::with_capacity(entries.len());
         let mut prev: Option<u32> = None;
-        for &(id, code) in ships {
-            if prev.is_some_and(|p| id <= p) || sent.len() as u64 >= MAX_PACKED_SHIPS {
+        for (id, code, plan) in entries {
+            if prev.is_some_and(|p| id <= p) || kept.len() as u64 >= MAX_PACKED_SHIPS {
                 continue;
             }
             prev = Some(id);
-            sent.push((id, code));
+            kept.push((id, code, plan));
         }
-        w.gamma(sent.len() as u64);
+        let mut w = BitWriter::new();
+        w.gamma(kept.len() as u64);
         let mut prev: Option<u32> = None;
         let mut scratch = BitWriter::new();
-        for &(id, code) in &sent {
+        for &(id, code, plan) in &kept {
             w.gamma(prev.map_or(u64::from(id), |p| u64::from(id - p - 1)));
             prev = Some(id);
-            scratch.clear();
             let held = self.held.entry(id).or_default();
-            match delta(held, id, &mut scratch, tick, time_us, &code, model, shared) {
-                Some(exact) if scratch.bit_len() <= full_body_bits(&code) => {
+            let base = held.baseline(tick);
+            let mine = (self.serial, tick, time_us, base.map(|b| b.tick));
+            let planned = plan.filter(|p| (p.sender, p.tick, p.time_us, p.base_tick) == mine).and_then(|p| p.body);
+            let body = match (planned, base) {
+                (Some(body), _) => body,
+                (None, None) => Body::Full,
+                (None, Some(b)) => {
+                    scratch.clear();
+                    let exact = delta(&b, id, &mut scratch, tick, time_us, &code, model, shared);
+                    if scratch.bit_len() <= full_body_bits(&code) {
+                        self.counts.delta += 1;
+                        self.counts.exact += u64::from(exact);
+                        w.append(&scratch);
+                        held.last_sent = Some(tick);
+                        continue;
+                    }
+                    Body::Full
+                }
+            };
+            match body {
+                Body::Delta(chunk, exact) => {
                     self.counts.delta += 1;
                     self.counts.exact += u64::from(exact);
-                    w.append(&scratch);
+                    w.chunk(&chunk);
                 }
-                _ => {
+                Body::Full => {
                     self.counts.full += 1;
                     write_full(&mut w, &code);
                 }
             }
             held.last_sent = Some(tick);
         }
-        self.history.push_back(Sent { tick, time_us, ships: sent, acked: false });
+        let ships = kept.iter().map(|&(id, code, _)| (id, code)).collect();
+        self.history.push_back(Sent { tick, time_us, ships, acked: false });
         while self.history.len() as u64 > HISTORY_TICKS {
             self.history.pop_front();
         }
@@ -424,6 +549,65 @@ impl Sender {
         gamma_bits(u64::from(id)) + body
     }
 
+    /// [`Self::cost_bits_many`], with each ship's entry kept as it was counted: `out` gets
+    /// one [`Planned`] per ship, in order, whose [`Planned::bits`] is that ship's cost and
+    /// which [`Self::encode_planned`] writes without counting it again (a server counts
+    /// nearly every ship in a client's view, and sends most of them).
+    pub fn plan_many<'c>(
+        &self,
+        tick: u64,
+        time_us: i64,
+        ships: impl IntoIterator<Item = (u32, &'c SailCode)>,
+        model: &Model,
+        shared: &dyn Predictions,
+        mut out: impl FnMut(Planned),
+    ) {
+        let mut ships = ships.into_iter().peekable();
+        while ships.peek().is_some() {
+            let mut held: [Option<(u32, &SailCode, Option<&Held>)>; COST_LOOKAHEAD] = [None; COST_LOOKAHEAD];
+            for (slot, (id, code)) in held.iter_mut().zip(ships.by_ref()) {
+                *slot = Some((id, code, self.held.get(&id)));
+            }
+            for &(id, code, h) in held.iter().flatten() {
+                out(self.plan_of(tick, time_us, id, code, h, model, shared));
+            }
+        }
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    fn plan_of(
+        &self,
+        tick: u64,
+        time_us: i64,
+        id: u32,
+        code: &SailCode,
+        held: Option<&Held>,
+        model: &Model,
+        shared: &dyn Predictions,
+    ) -> Planned {
+        let base = held.and_then(|h| h.baseline(tick));
+        let full = full_body_bits(code);
+        let (body, bits) = match base {
+            Some(b) => {
+                let mut chunk = BitChunk::new();
+                let exact = delta(&b, id, &mut chunk, tick, time_us, code, model, shared);
+                if chunk.overflowed() {
+                    // Longer than a chunk (a far position's long residuals): counted, and
+                    // written afresh by the encoder.
+                    let p = shared.predict(id, b.tick, b.time_us, &b.code, time_us, model);
+                    (None, delta_bits(tick, &b, code, &p).min(full))
+                } else if chunk.len() <= full {
+                    (Some(Body::Delta(chunk, exact)), chunk.len())
+                } else {
+                    (Some(Body::Full), full)
+                }
+            }
+            None => (Some(Body::Full), full),
+        };
+        let bits = (gamma_bits(u64::from(id)) + bits) as u32;
+        Planned { sender: self.serial, tick, time_us, base_tick: base.map(|b| b.tick), code: *code, id, bits, body }
+    }
+
     /// Takes the client's ack: each ship in the acknowledged ticks gets that state as its
     /// baseline if it is newer than the one it has. A tick is taken once, however many acks
     /// name it.
@@ -465,20 +649,19 @@ impl Sender {
     }
 }
 
-/// Writes a ship's delta against its baseline (mode bit included) into `w`; whether its
-/// prediction was exact, or `None` without a baseline usable at `tick`.
+/// Writes a ship's delta against its baseline `b` (mode bit included) into `w`; whether its
+/// prediction was exact.
 #[allow(clippy::too_many_arguments)]
 fn delta(
-    held: &Held,
+    b: &Base,
     id: u32,
-    w: &mut BitWriter,
+    w: &mut impl BitSink,
     tick: u64,
     time_us: i64,
     code: &SailCode,
     model: &Model,
     shared: &dyn Predictions,
-) -> Option<bool> {
-    let b = held.baseline(tick)?;
+) -> bool {
     w.bit(true);
     w.gamma(tick - b.tick - 1);
     let p = shared.predict(id, b.tick, b.time_us, &b.code, time_us, model);
@@ -496,7 +679,7 @@ fn delta(
             w.signed(v);
         }
     }
-    Some(exact)
+    exact
 }
 
 /// A full state's entry without its id gap: the mode bit, the cell and offset of each axis,
@@ -810,6 +993,74 @@ mod tests {
         // is often a step off: still a couple of bytes a ship.
         assert!(per_ship < 2.5, "{per_ship:.2} bytes a ship update; counts {:?}", tx.counts);
         assert_eq!(tx.counts.full, full_early, "whole states after the start: {:?}", tx.counts);
+    }
+
+    /// A plan is what the encoder would write: over a fleet with loss and acks, every ship's
+    /// `Planned::bits` is `cost_bits`, and the encoding from the plans is byte for byte the
+    /// encoding afresh (by a twin sender fed the same ticks and acks). A plan is used: a
+    /// plan whose body is changed changes the bytes. And it is used only where it is still
+    /// true: the twin's plans (another sender), plans from before an ack that moved the
+    /// baselines, and plans of another tick are not used, however their bodies read.
+    #[test]
+    fn plans_are_written_as_counted_and_only_by_their_own_sender() {
+        let m = model();
+        let mut fleet = Fleet::new(120);
+        let (mut tx, mut twin, mut rx) = (Sender::new(), Sender::new(), Receiver::new());
+        let mut rng = Rng(5);
+        let mut pending: Option<Ack> = None;
+        let mut used = 0;
+        for tick in 1..=60u64 {
+            let ships = fleet.step(&m);
+            let t_us = tick as i64 * 100_000;
+            let mut plans = Vec::new();
+            tx.plan_many(tick, t_us, ships.iter().map(|(id, c)| (*id, c)), &m, &OwnPredictions, |p| plans.push(p));
+            for (p, (id, c)) in plans.iter().zip(&ships) {
+                assert_eq!((p.id(), p.bits()), (*id, tx.cost_bits(tick, t_us, *id, c, &m)), "tick {tick}");
+            }
+            // Every plan's delta made to read as a whole state: had the encoder used any
+            // of them, its bytes would differ.
+            let tampered: Vec<Planned> = plans
+                .iter()
+                .map(|p| Planned { body: p.body.map(|b| if let Body::Delta(..) = b { Body::Full } else { b }), ..*p })
+                .collect();
+            let deltas = plans.iter().filter(|p| matches!(p.body, Some(Body::Delta(..)))).count();
+            if tick % 7 == 3 {
+                // An ack between counting and encoding moves baselines: the plans that named
+                // the old ones are not used (a delta against the old baseline would differ).
+                let ack = pending.take().expect("an ack to take");
+                tx.ack(ack);
+                twin.ack(ack);
+            }
+            // Another sender's plans are not used, tampered or not.
+            let twin_bytes = twin.encode_planned(tick, t_us, tampered.iter(), &m, &OwnPredictions);
+            let bytes = match tick % 7 {
+                // Plans of another tick are not used.
+                5 => {
+                    let late: Vec<Planned> = tampered.iter().map(|p| Planned { tick: tick + 1, ..*p }).collect();
+                    tx.encode_planned(tick, t_us, late.iter(), &m, &OwnPredictions)
+                }
+                // Its own plans of this tick are used (the tampered entries are whole
+                // states: another valid encoding of the same ships).
+                6 => {
+                    let bytes = tx.encode_planned(tick, t_us, tampered.iter(), &m, &OwnPredictions);
+                    assert!(deltas == 0 || bytes != twin_bytes, "tick {tick}: the plans were not used");
+                    used += usize::from(deltas > 0);
+                    twin_bytes.clone()
+                }
+                _ => tx.encode_planned(tick, t_us, plans.iter(), &m, &OwnPredictions),
+            };
+            assert_eq!(bytes, twin_bytes, "tick {tick}: the plans wrote other bytes");
+            let got = rx.decode(tick, t_us, &twin_bytes, &m).unwrap_or_else(|e| panic!("tick {tick}: {e}"));
+            assert!(got == ships, "tick {tick}: decoded something else");
+            let ack = rx.ack().unwrap();
+            if tick % 7 == 2 {
+                pending = Some(ack); // taken between the next tick's counting and encoding
+            } else if rng.unit() < 0.8 {
+                tx.ack(ack);
+                twin.ack(ack);
+            }
+        }
+        assert!(used >= 7, "own plans tried in only {used} ticks");
     }
 
     /// What the budget counts bounds what the encoder writes: every tick, the bytes are at
