@@ -726,8 +726,21 @@ fn residual(code: &SailCode, p: &SailCode) -> [i64; 4] {
 /// reads the last few states, where a bisection or a scan from the oldest reads through up
 /// to [`HISTORY_TICKS`] states that are not in the cache (a swarm of hundreds of clients
 /// holds hundreds of megabytes of them).
-fn from_tick(c: &VecDeque<(u64, i64, SailCode)>, tick: u64) -> usize {
+fn from_tick(c: &States, tick: u64) -> usize {
     c.len() - c.iter().rev().take_while(|e| e.0 >= tick).count()
+}
+
+/// A ship's decoded states, oldest first: (tick, time, code).
+type States = VecDeque<(u64, i64, SailCode)>;
+
+/// A ship's entry as its bits read, before its baseline is looked up.
+#[derive(Debug, Clone, Copy)]
+enum Entry {
+    /// A whole state.
+    Full(SailCode),
+    /// A delta against the state of tick `at`: new orders, if sent, and the residual, if not
+    /// zero.
+    Delta { at: u64, orders: Option<(i8, u8)>, residual: Option<[i64; 4]> },
 }
 
 /// The client's side (see the module docs).
@@ -735,7 +748,7 @@ fn from_tick(c: &VecDeque<(u64, i64, SailCode)>, tick: u64) -> usize {
 pub struct Receiver {
     /// Each ship's decoded states, oldest first: (tick, time, code). Ids are the server's
     /// (a client's map of its own server's ships), so the hash is [`IdMap`]'s.
-    codes: IdMap<VecDeque<(u64, i64, SailCode)>>,
+    codes: IdMap<States>,
     /// Ticks decoded (the newest [`HISTORY_TICKS`]).
     decoded: VecDeque<u64>,
     /// The newest tick when every ship's old states were last dropped.
@@ -768,17 +781,21 @@ impl Receiver {
         if n > MAX_PACKED_SHIPS {
             return Err(PackedError::TooMany(n));
         }
-        let mut out = Vec::with_capacity(n as usize);
-        // Per ship decoded, the tick of its baseline (none if sent whole).
-        let mut bases: Vec<Option<u64>> = Vec::with_capacity(n as usize);
-        let mut prev: Option<u32> = None;
+        // First the bits, all of them: a delta's fields do not depend on its baseline. Then
+        // the baselines, looked up COST_LOOKAHEAD ships at a time, so that their lookups, each
+        // likely two cache misses in a swarm of hundreds of clients (a hash bucket, then the
+        // ship's states), overlap instead of waiting one after the other. (A snapshot wrong
+        // in two ways reports its bits' fault before its baselines'.)
         let max_q = (MAX_POSITION_M * POS_PER_M) as i64;
+        // (Each entry takes at least three bits: no more room than the bytes can fill.)
+        let mut raw: Vec<(u32, Entry)> = Vec::with_capacity((n as usize).min(r.remaining() / 3));
+        let mut prev: Option<u32> = None;
         for _ in 0..n {
             let gap = r.gamma()?;
             let id = prev.map_or(gap, |p| u64::from(p) + 1 + gap);
             let id = u32::try_from(id).map_err(|_| PackedError::Id(id))?;
             prev = Some(id);
-            let code = if !r.bit()? {
+            let entry = if !r.bit()? {
                 let mut xy = [0i64; 2];
                 for v in &mut xy {
                     let cell = r.signed()?;
@@ -788,19 +805,47 @@ impl Receiver {
                 if xy.iter().any(|v| v.abs() > max_q) {
                     return Err(PackedError::Position { id });
                 }
-                bases.push(None);
-                SailCode {
+                Entry::Full(SailCode {
                     x: xy[0],
                     y: xy[1],
                     heading: r.bits(16)? as u16,
                     speed: r.bits(16)? as u16,
                     helm: r.bits(8)? as u8 as i8,
                     sail: r.bits(8)? as u8,
-                }
+                })
             } else {
                 let age = r.gamma()?.saturating_add(1);
                 let at = tick.checked_sub(age).ok_or(PackedError::NoBaseline { id, tick: 0 })?;
-                let held = self.codes.get(&id);
+                let orders = if r.bit()? { Some((r.bits(8)? as u8 as i8, r.bits(8)? as u8)) } else { None };
+                let residual = if r.bit()? { Some([r.signed()?, r.signed()?, r.signed()?, r.signed()?]) } else { None };
+                Entry::Delta { at, orders, residual }
+            };
+            raw.push((id, entry));
+        }
+        if !r.only_padding_left() {
+            return Err(PackedError::Trailing(r.remaining()));
+        }
+        let mut out = Vec::with_capacity(raw.len());
+        // Per ship decoded, the tick of its baseline (none if sent whole).
+        let mut bases: Vec<Option<u64>> = Vec::with_capacity(raw.len());
+        for group in raw.chunks(COST_LOOKAHEAD) {
+            let mut held: [Option<&States>; COST_LOOKAHEAD] = [None; COST_LOOKAHEAD];
+            for (slot, (id, e)) in held.iter_mut().zip(group) {
+                if matches!(e, Entry::Delta { .. }) {
+                    *slot = self.codes.get(id);
+                }
+            }
+            // Each one's newest state read, so that the loads of the states overlap too.
+            std::hint::black_box(held.iter().flatten().filter_map(|c| c.back()).fold(0, |a, e| a ^ e.0));
+            for (&(id, e), held) in group.iter().zip(held) {
+                let (at, orders, residual) = match e {
+                    Entry::Full(code) => {
+                        bases.push(None);
+                        out.push((id, code));
+                        continue;
+                    }
+                    Entry::Delta { at, orders, residual } => (at, orders, residual),
+                };
                 let Some((_, t_base, base)) = held.and_then(|c| c.get(from_tick(c, at))).filter(|e| e.0 == at).copied()
                 else {
                     // Older than the oldest state kept of the ship: the states before a
@@ -813,11 +858,10 @@ impl Receiver {
                 };
                 bases.push(Some(at));
                 let mut p = base.predict((time_us - t_base) as f64 * 1e-6, model);
-                if r.bit()? {
-                    (p.helm, p.sail) = (r.bits(8)? as u8 as i8, r.bits(8)? as u8);
+                if let Some(o) = orders {
+                    (p.helm, p.sail) = o;
                 }
-                if r.bit()? {
-                    let d: [i64; 4] = [r.signed()?, r.signed()?, r.signed()?, r.signed()?];
+                if let Some(d) = residual {
                     p.x = p.x.checked_add(d[0]).unwrap_or(i64::MAX);
                     p.y = p.y.checked_add(d[1]).unwrap_or(i64::MAX);
                     p.heading = p.heading.wrapping_add(d[2] as u16);
@@ -826,12 +870,8 @@ impl Receiver {
                         return Err(PackedError::Position { id });
                     }
                 }
-                p
-            };
-            out.push((id, code));
-        }
-        if !r.only_padding_left() {
-            return Err(PackedError::Trailing(r.remaining()));
+                out.push((id, p));
+            }
         }
         // Commit. A ship keeps its states of the last HISTORY_TICKS ticks and always its
         // newest, and none older than a baseline it was sent against: the sender's next
