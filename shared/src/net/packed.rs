@@ -615,7 +615,11 @@ impl Sender {
         let ticks = std::iter::once(ack.newest)
             .chain((0..32).filter(|i| ack.mask & (1 << i) != 0).filter_map(|i| ack.newest.checked_sub(1 + i)));
         for t in ticks {
-            let Some(sent) = self.history.iter_mut().find(|h| h.tick == t) else {
+            // The history is in increasing tick order when each encode is of a newer tick,
+            // as a server's are; a search that misses looks through it all.
+            let found = self.history.binary_search_by_key(&t, |h| h.tick).ok();
+            let found = found.or_else(|| self.history.iter().position(|h| h.tick == t));
+            let Some(sent) = found.and_then(|i| self.history.get_mut(i)) else {
                 self.counts.acks_unknown += 1;
                 continue;
             };
@@ -1101,6 +1105,27 @@ mod tests {
             }
         }
         assert!(used >= 7, "own plans tried in only {used} ticks");
+    }
+
+    /// An ack finds its tick in the history however the ticks were encoded: in order (by
+    /// bisection) or not (by a search through it all).
+    #[test]
+    fn an_ack_finds_its_tick_out_of_order_too() {
+        let m = model();
+        let code = SailCode { x: 1_000, y: -2_000, heading: 7, speed: 300, helm: 0, sail: 128 };
+        for order in [[10u64, 11, 12], [10, 12, 11], [12, 11, 10]] {
+            let mut tx = Sender::new();
+            for t in order {
+                tx.encode(t, t as i64 * 100_000, &[(4, code)], &m);
+            }
+            let full = tx.cost_bits(13, 1_300_000, 4, &code, &m);
+            for t in order {
+                tx.ack(Ack { newest: t, mask: 0 });
+            }
+            assert_eq!(tx.counts.acks, 3, "{order:?}: {:?}", tx.counts);
+            let delta = tx.cost_bits(13, 1_300_000, 4, &code, &m);
+            assert!(delta < full, "{order:?}: {delta} bits against {full} with no baseline");
+        }
     }
 
     /// What the budget counts bounds what the encoder writes: every tick, the bytes are at
