@@ -1075,6 +1075,9 @@ mod tests {
                 tx.ack(ack);
                 twin.ack(ack);
             }
+            let counted =
+                |c: SenderCounts, was: SenderCounts| (c.full - was.full, c.delta - was.delta, c.exact - was.exact);
+            let (tx_was, twin_was) = (tx.counts, twin.counts);
             // Another sender's plans are not used, tampered or not.
             let twin_bytes = twin.encode_planned(tick, t_us, tampered.iter(), &m, &OwnPredictions);
             let bytes = match tick % 7 {
@@ -1094,6 +1097,12 @@ mod tests {
                 _ => tx.encode_planned(tick, t_us, plans.iter(), &m, &OwnPredictions),
             };
             assert_eq!(bytes, twin_bytes, "tick {tick}: the plans wrote other bytes");
+            if tick % 7 != 6 {
+                // What was sent is counted alike, from plans or afresh.
+                let (a, b) = (counted(tx.counts, tx_was), counted(twin.counts, twin_was));
+                assert_eq!(a, b, "tick {tick}: whole, delta and exact counts");
+                assert!(tick < 3 || a.1 > 0 && a.2 > 0, "tick {tick}: no deltas or no exact ones: {a:?}");
+            }
             let got = rx.decode(tick, t_us, &twin_bytes, &m).unwrap_or_else(|e| panic!("tick {tick}: {e}"));
             assert!(got == ships, "tick {tick}: decoded something else");
             let ack = rx.ack().unwrap();
