@@ -197,8 +197,9 @@ impl Driver {
                         // What else is waiting, taken before the loop asks the core for its
                         // next deadline again (a question over every session) and sets up
                         // its wake-ups: 500 clients' datagrams are some 5,000 messages a
-                        // second. At most `DRAIN` of them, so a due tick waits for a few
-                        // microseconds at most.
+                        // second. At most `DRAIN` of them, so a due tick waits for at most
+                        // that many messages' handling (an ack of a 170-ship view is some
+                        // 13 us: under a millisecond in all).
                         for _ in 0..DRAIN {
                             let Ok(m) = self.rx.try_recv() else { break };
                             self.take(m);
