@@ -67,7 +67,7 @@ pub const HISTORY_TICKS: u64 = 64;
 /// still use (the newest it was sent against), so that a snapshot overtaken by up to about
 /// this many ticks of newer ones still decodes.
 pub const REORDER_TICKS: u64 = 4;
-/// Ships whose baselines [`Sender::cost_bits_many`] looks up together.
+/// Ships whose baselines [`Sender::plan_many`] looks up together.
 pub const COST_LOOKAHEAD: usize = 16;
 /// Most ships in one packed snapshot.
 pub const MAX_PACKED_SHIPS: u64 = 65_536;
@@ -500,13 +500,11 @@ impl Sender {
         model: &Model,
         shared: &dyn Predictions,
     ) -> usize {
-        self.cost_of(tick, time_us, id, code, self.held.get(&id), model, shared)
+        self.plan_of(tick, time_us, id, code, self.held.get(&id), model, shared).bits()
     }
 
-    /// [`Self::cost_bits_shared`] of each of `ships`, pushed onto `out` in order. The
-    /// baselines of up to [`COST_LOOKAHEAD`] ships are looked up before any of their costs
-    /// is counted, so that the lookups, each likely a cache miss on a server (hundreds of
-    /// clients' baselines do not stay in the cache from one tick to the next), overlap.
+    /// [`Self::cost_bits_shared`] of each of `ships`, pushed onto `out` in order (the bits
+    /// of [`Self::plan_many`]'s plans).
     pub fn cost_bits_many<'c>(
         &self,
         tick: u64,
@@ -516,43 +514,17 @@ impl Sender {
         shared: &dyn Predictions,
         out: &mut Vec<usize>,
     ) {
-        let mut ships = ships.into_iter().peekable();
-        while ships.peek().is_some() {
-            let mut held: [Option<(u32, &SailCode, Option<&Held>)>; COST_LOOKAHEAD] = [None; COST_LOOKAHEAD];
-            for (slot, (id, code)) in held.iter_mut().zip(ships.by_ref()) {
-                *slot = Some((id, code, self.held.get(&id)));
-            }
-            for &(id, code, h) in held.iter().flatten() {
-                out.push(self.cost_of(tick, time_us, id, code, h, model, shared));
-            }
-        }
+        self.plan_many(tick, time_us, ships, model, shared, |p| out.push(p.bits()));
     }
 
-    #[allow(clippy::too_many_arguments)]
-    fn cost_of(
-        &self,
-        tick: u64,
-        time_us: i64,
-        id: u32,
-        code: &SailCode,
-        held: Option<&Held>,
-        model: &Model,
-        shared: &dyn Predictions,
-    ) -> usize {
-        let body = match held.and_then(|h| h.baseline(tick)) {
-            Some(b) => {
-                let p = shared.predict(id, b.tick, b.time_us, &b.code, time_us, model);
-                delta_bits(tick, &b, code, &p).min(full_body_bits(code))
-            }
-            None => full_body_bits(code),
-        };
-        gamma_bits(u64::from(id)) + body
-    }
-
-    /// [`Self::cost_bits_many`], with each ship's entry kept as it was counted: `out` gets
-    /// one [`Planned`] per ship, in order, whose [`Planned::bits`] is that ship's cost and
-    /// which [`Self::encode_planned`] writes without counting it again (a server counts
-    /// nearly every ship in a client's view, and sends most of them).
+    /// Each of `ships` counted, with its entry kept as it was counted: `out` gets one
+    /// [`Planned`] per ship, in order, whose [`Planned::bits`] is that ship's
+    /// [`Self::cost_bits_shared`] and which [`Self::encode_planned`] writes without counting
+    /// it again (a server counts nearly every ship in a client's view, and sends most of
+    /// them). The baselines of up to [`COST_LOOKAHEAD`] ships are looked up before any of
+    /// their costs is counted, so that the lookups, each likely a cache miss on a server
+    /// (hundreds of clients' baselines do not stay in the cache from one tick to the next),
+    /// overlap.
     pub fn plan_many<'c>(
         &self,
         tick: u64,
