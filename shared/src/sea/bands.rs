@@ -247,6 +247,57 @@ mod tests {
         }
     }
 
+    /// A lattice mode belongs to a ring where its cell shares area with it, worked on a
+    /// band built by hand (N = 32, dk = 1 rad/m): a cell that straddles the outer radius
+    /// or the inner one belongs, its neighbour wholly outside does not, and a cell that only
+    /// touches a radius (no area) does not. The DC mode and the Nyquist row and column never
+    /// belong, even to a ring that covers them.
+    #[test]
+    fn a_mode_belongs_where_its_cell_meets_the_ring() {
+        let band = |k_min: f64, k_max: f64| BandSpec { index: 0, patch_m: TAU, n: 32, k_min, k_max };
+        assert_eq!(band(0.0, 1.0).dk(), 1.0);
+        // Cell of (m, 0): |k| from m - 1/2 to m + 1/2 along the axis.
+        let ring = band(6.0, 10.0);
+        for (m, inside) in [(5, false), (6, true), (9, true), (10, true), (11, false)] {
+            assert_eq!(ring.contains(m, 0), inside, "({m}, 0) in [6, 10)");
+            assert_eq!(ring.contains(0, -m), inside, "(0, {}) in [6, 10)", -m);
+        }
+        // The same at dk = 2 rad/m (a patch of pi m): radii in rad/m, cells in lattice steps.
+        let coarse = |k_min: f64, k_max: f64| BandSpec { patch_m: std::f64::consts::PI, ..band(k_min, k_max) };
+        for (m, inside) in [(5, false), (6, true), (10, true), (11, false)] {
+            assert_eq!(coarse(12.0, 20.0).contains(m, 0), inside, "({m}, 0) in [12, 20) rad/m at dk = 2");
+        }
+        // Diagonal cells: (4, 4)'s nearest corner is 3.5 sqrt 2 = 4.95 from the origin, its
+        // farthest 4.5 sqrt 2 = 6.36.
+        assert!(band(6.0, 10.0).contains(4, 4) && band(0.0, 5.0).contains(-4, 4));
+        assert!(!band(6.4, 10.0).contains(4, -4) && !band(0.0, 4.9).contains(-4, -4));
+        // Touching is not sharing: the outer radius at a cell's nearest corner, the inner at
+        // its farthest.
+        let near = 3.5f64.hypot(2.5);
+        let far = 4.5f64.hypot(3.5);
+        assert!(!band(0.0, near).contains(4, 3) && band(0.0, near + 1e-9).contains(4, 3));
+        assert!(!band(far, 20.0).contains(4, 3) && band(far - 1e-9, 20.0).contains(4, 3));
+        // DC and Nyquist (|m| or |n| = N/2 = 16) are out of a ring that covers everything.
+        let all = band(0.0, f64::INFINITY);
+        assert!(!all.contains(0, 0) && all.contains(1, 0) && all.contains(0, 1) && all.contains(15, -15));
+        for j in -16..=16 {
+            for (m, n) in [(16, j), (-16, j), (j, 16), (j, -16)] {
+                assert!(!all.contains(m, n), "({m}, {n}) is on the Nyquist row or column");
+            }
+        }
+    }
+
+    /// FFT index to signed wavenumber: 0 to N/2 - 1, then -N/2 to -1; and the grid spacing.
+    #[test]
+    fn fft_indices_and_spacings() {
+        let s = BandSpec { index: 1, patch_m: 200.0, n: 64, k_min: 0.0, k_max: 1.0 };
+        let f: Vec<i32> = (0..64).map(|i| s.freq_index(i)).collect();
+        let want: Vec<i32> = (0..32).chain(-32..0).collect();
+        assert_eq!(f, want);
+        assert_eq!(s.dx(), 200.0 / 64.0);
+        assert!((s.dk() * s.dx() * 64.0 - TAU).abs() < 1e-12);
+    }
+
     #[test]
     fn nyquist_and_dc_are_never_in_a_ring() {
         let s = BandConfig::default().layout().unwrap()[2];
@@ -271,5 +322,22 @@ mod tests {
         assert_eq!(c.layout().unwrap_err().field, "n");
         c.largest_patch_m = f64::NAN;
         assert_eq!(c.layout().unwrap_err().field, "largest_patch_m");
+        // Each bound of each field on its own, every other field valid: the patch (finite,
+        // positive, at most 1e6 m), the ratio (over 1.5 and under 20), one size per band.
+        let ok = BandConfig::default();
+        assert!(ok.layout().is_ok());
+        for bad in [f64::INFINITY, 0.0, -100.0, 1.000_001e6] {
+            let e = BandConfig { largest_patch_m: bad, ..ok.clone() }.layout().unwrap_err();
+            assert_eq!(e.field, "largest_patch_m", "{bad}");
+        }
+        assert!(BandConfig { largest_patch_m: 1e6, ..ok.clone() }.layout().is_ok());
+        for bad in [1.5, 20.0, f64::NAN, 1.2] {
+            let e = BandConfig { ratio: bad, ..ok.clone() }.layout().unwrap_err();
+            assert_eq!(e.field, "ratio", "{bad}");
+        }
+        assert!(BandConfig { ratio: 1.53, n: BandSizes::All(256), ..ok.clone() }.layout().is_ok());
+        let each = |v: Vec<usize>| BandConfig { n: BandSizes::Each(v), ..ok.clone() }.layout();
+        assert!(each(vec![256, 128, 128, 64]).is_ok());
+        assert_eq!(each(vec![256, 128, 128]).unwrap_err().field, "n");
     }
 }
