@@ -440,30 +440,30 @@ impl Sender {
             let held = self.held.entry(id).or_default();
             let base = held.baseline(tick);
             let mine = (self.serial, tick, time_us, base.map(|b| b.tick));
-            let planned = plan.filter(|p| (p.sender, p.tick, p.time_us, p.base_tick) == mine).and_then(|p| p.body);
-            let body = match (planned, base) {
-                (Some(body), _) => body,
-                (None, None) => Body::Full,
-                (None, Some(b)) => {
+            let planned = plan.filter(|p| (p.sender, p.tick, p.time_us, p.base_tick) == mine).map(|p| p.body);
+            let body = planned.unwrap_or_else(|| body_of(base.as_ref(), id, tick, time_us, &code, model, shared));
+            let delta_written = match body {
+                Some(Body::Delta(chunk, exact)) => {
+                    w.chunk(&chunk);
+                    Some(exact)
+                }
+                Some(Body::Full) => None,
+                // A delta longer than a chunk: written out, and sent if still the shorter.
+                None => base.and_then(|b| {
                     scratch.clear();
                     let exact = delta(&b, id, &mut scratch, tick, time_us, &code, model, shared);
-                    if scratch.bit_len() <= full_body_bits(&code) {
-                        self.counts.delta += 1;
-                        self.counts.exact += u64::from(exact);
+                    (scratch.bit_len() <= full_body_bits(&code)).then(|| {
                         w.append(&scratch);
-                        held.last_sent = Some(tick);
-                        continue;
-                    }
-                    Body::Full
-                }
+                        exact
+                    })
+                }),
             };
-            match body {
-                Body::Delta(chunk, exact) => {
+            match delta_written {
+                Some(exact) => {
                     self.counts.delta += 1;
                     self.counts.exact += u64::from(exact);
-                    w.chunk(&chunk);
                 }
-                Body::Full => {
+                None => {
                     self.counts.full += 1;
                     write_full(&mut w, &code);
                 }
@@ -559,22 +559,16 @@ impl Sender {
     ) -> Planned {
         let base = held.and_then(|h| h.baseline(tick));
         let full = full_body_bits(code);
-        let (body, bits) = match base {
-            Some(b) => {
-                let mut chunk = BitChunk::new();
-                let exact = delta(&b, id, &mut chunk, tick, time_us, code, model, shared);
-                if chunk.overflowed() {
-                    // Longer than a chunk (a far position's long residuals): counted, and
-                    // written afresh by the encoder.
-                    let p = shared.predict(id, b.tick, b.time_us, &b.code, time_us, model);
-                    (None, delta_bits(tick, &b, code, &p).min(full))
-                } else if chunk.len() <= full {
-                    (Some(Body::Delta(chunk, exact)), chunk.len())
-                } else {
-                    (Some(Body::Full), full)
-                }
+        let body = body_of(base.as_ref(), id, tick, time_us, code, model, shared);
+        let bits = match (body, base) {
+            (Some(Body::Delta(chunk, _)), _) => chunk.len(),
+            (Some(Body::Full), _) | (None, None) => full,
+            // Longer than a chunk (a far position's long residuals): counted here, written
+            // out by the encoder.
+            (None, Some(b)) => {
+                let p = shared.predict(id, b.tick, b.time_us, &b.code, time_us, model);
+                delta_bits(tick, &b, code, &p).min(full)
             }
-            None => (Some(Body::Full), full),
         };
         let bits = (gamma_bits(u64::from(id)) + bits) as u32;
         Planned { sender: self.serial, tick, time_us, base_tick: base.map(|b| b.tick), code: *code, id, bits, body }
@@ -622,6 +616,31 @@ impl Sender {
         if let Some(newest) = self.history.back().map(|h| h.tick) {
             self.forgotten.insert(id, newest);
         }
+    }
+}
+
+/// A ship's entry body against baseline `base`: its delta if it has a baseline and the delta
+/// is no longer than the whole state, else the whole state; `None` for a delta longer than a
+/// [`BitChunk`] holds (which the caller writes out, [`delta`], to compare).
+#[allow(clippy::too_many_arguments)]
+fn body_of(
+    base: Option<&Base>,
+    id: u32,
+    tick: u64,
+    time_us: i64,
+    code: &SailCode,
+    model: &Model,
+    shared: &dyn Predictions,
+) -> Option<Body> {
+    let Some(b) = base else { return Some(Body::Full) };
+    let mut chunk = BitChunk::new();
+    let exact = delta(b, id, &mut chunk, tick, time_us, code, model, shared);
+    if chunk.overflowed() {
+        None
+    } else if chunk.len() <= full_body_bits(code) {
+        Some(Body::Delta(chunk, exact))
+    } else {
+        Some(Body::Full)
     }
 }
 
