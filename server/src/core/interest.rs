@@ -231,6 +231,8 @@ pub struct Interest {
     sent: Vec<(u32, u32)>,
     costs: Vec<usize>,
     batch: Vec<u32>,
+    /// Scratch: every candidate's cost, by track, when all are counted at once.
+    all_costs: Vec<usize>,
     /// Ships sent by priority at the last choice.
     by_priority_last: usize,
 }
@@ -369,7 +371,8 @@ impl Interest {
     /// as indices into [`Frame::ships`], within `bits` (see [`ship_bits_budget`]): its own
     /// first, then by age, then by priority. `cost(ships, out)` pushes onto `out` what each
     /// frame ship of `ships` costs this client, at most `full_bits` (it is asked for a few
-    /// at a time, 16 ships a batch). The view is centred on its own ship, or on `fallback`
+    /// at a time, 16 ships a batch, or, when most of the view is likely sent, once for every
+    /// ship in view, in increasing id order). The view is centred on its own ship, or on `fallback`
     /// when the frame does not hold it.
     #[allow(clippy::too_many_arguments)]
     pub fn choose(
@@ -380,6 +383,24 @@ impl Interest {
         r: f64,
         bits: usize,
         full_bits: usize,
+        cost: impl FnMut(&[u32], &mut Vec<usize>),
+    ) -> Vec<usize> {
+        self.choose_counting(frame, own, fallback, r, bits, full_bits, None, cost)
+    }
+
+    /// [`Self::choose`], with every candidate counted at once (`Some(true)`), batch by batch
+    /// (`Some(false)`), or as the view and the last tick suggest (`None`): the choice is the
+    /// same (tested), only the order of the lookups differs.
+    #[allow(clippy::too_many_arguments)]
+    fn choose_counting(
+        &mut self,
+        frame: &Frame,
+        own: Option<u32>,
+        fallback: [f64; 2],
+        r: f64,
+        bits: usize,
+        full_bits: usize,
+        count_all: Option<bool>,
         mut cost: impl FnMut(&[u32], &mut Vec<usize>),
     ) -> Vec<usize> {
         let k = frame.k;
@@ -444,15 +465,35 @@ impl Interest {
                 out.push(i);
             }
         }
-        // By age: the `m` oldest (at most `full_bits` each, so all of them fit).
         let m = round_robin_ships(bits, full_bits).min(cands.len());
+        // When most of the view is likely sent (at most twice what was sent last tick, and a
+        // batch), every candidate is counted at once, in id order (the candidates' order
+        // now, and the order in which the sender keeps its baselines, so that its table is
+        // read forward): `all[c.track]` is then candidate `c`'s cost. Else each batch is
+        // counted as it is reached. The costs, and so the choice, are the same either way.
+        let mut all = std::mem::take(&mut self.all_costs);
+        all.clear();
+        if count_all.unwrap_or(cands.len() <= 2 * (m + self.by_priority_last + COST_BATCH)) {
+            batch.clear();
+            batch.extend(cands.iter().map(|c| c.index));
+            cost(&batch, &mut all);
+        }
+        let counted = all.len() == cands.len();
+        let mut cost_of = |group: &[Candidate], costs: &mut Vec<usize>| {
+            costs.clear();
+            if counted {
+                costs.extend(group.iter().map(|c| all[c.track as usize]));
+            } else {
+                batch.clear();
+                batch.extend(group.iter().map(|c| c.index));
+                cost(&batch, costs);
+            }
+        };
+        // By age: the `m` oldest (at most `full_bits` each, so all of them fit).
         if m > 0 && m < cands.len() {
             cands.select_nth_unstable_by_key(m - 1, |c| (c.rank, c.id));
         }
-        batch.clear();
-        batch.extend(cands[..m].iter().map(|c| c.index));
-        costs.clear();
-        cost(&batch, &mut costs);
+        cost_of(&cands[..m], &mut costs);
         for (c, &b) in cands[..m].iter().zip(&costs) {
             used += b.min(full_bits);
             out.push(c.index as usize);
@@ -476,10 +517,7 @@ impl Interest {
             }
             left[..hi - lo].sort_unstable_by(by_priority);
             for group in rest[lo..hi].chunks(COST_BATCH) {
-                batch.clear();
-                batch.extend(group.iter().map(|c| c.index));
-                costs.clear();
-                cost(&batch, &mut costs);
+                cost_of(group, &mut costs);
                 for (c, &b) in group.iter().zip(&costs) {
                     if used + ENTRY_BITS_MIN > bits {
                         break 'slices;
@@ -497,6 +535,7 @@ impl Interest {
             slice *= 2;
         }
         self.by_priority_last = by_priority_sent;
+        self.all_costs = all;
         self.costs = costs;
         self.batch = batch;
         debug_assert!(used <= bits.max(full_bits));
@@ -683,6 +722,60 @@ mod tests {
             let (ia, ib) = (ids(&fa, &ca), ids(&fb, &cb));
             assert!(ib.windows(2).all(|w| w[0] < w[1]), "tick {k}: {ib:?}");
             assert_eq!(ia, ib, "tick {k}");
+        }
+    }
+
+    /// Counting every candidate at once (in id order) or batch by batch gives the same
+    /// choice, tick after tick, with budgets that send most of the view and few of it; the
+    /// automatic rule counts all at once exactly when the view is at most twice what was
+    /// sent by age and priority last tick, and a batch.
+    #[test]
+    fn counting_all_at_once_or_in_batches_chooses_alike() {
+        let ships: Vec<ShipState> =
+            (0..300u32).map(|i| ship(i * 3 + 2, f64::from(i % 17) * 80.0, f64::from(i / 17) * 80.0)).collect();
+        let cost = |i: u32| 9 + (ships[i as usize].id as usize * 37) % 100;
+        let mut interests = [Interest::default(), Interest::default(), Interest::default()];
+        for k in 1..=24i64 {
+            // Budgets that send almost all (40,000 bits), a third, or a handful of the view.
+            let bits = [40_000, 6_000, 900][(k % 3) as usize];
+            let frame = Frame::new(k, k as u64, k * 100_000, &ships, 2_000.0);
+            let mut outs = Vec::new();
+            for (n, interest) in interests.iter_mut().enumerate() {
+                let (last, m) = (interest.by_priority_last, round_robin_ships(bits, 120));
+                let mut calls: Vec<Vec<u32>> = Vec::new();
+                let count_all = [Some(true), Some(false), None][n];
+                let out =
+                    interest.choose_counting(&frame, Some(20), [0.0; 2], 1_200.0, bits, 120, count_all, |is, out| {
+                        calls.push(is.to_vec());
+                        out.extend(is.iter().map(|&i| cost(i)));
+                    });
+                let in_view = interest.in_view;
+                let all_at_once = calls.len() > 1 && calls[1].len() == in_view;
+                let expected = match count_all {
+                    Some(all) => all,
+                    None => in_view <= 2 * (m.min(in_view) + last + COST_BATCH),
+                };
+                assert_eq!(
+                    all_at_once,
+                    expected,
+                    "tick {k}, interest {n}: calls {:?}",
+                    calls.iter().map(Vec::len).collect::<Vec<_>>()
+                );
+                if all_at_once {
+                    let ids: Vec<u32> = calls[1].iter().map(|&i| ships[i as usize].id).collect();
+                    assert!(ids.windows(2).all(|w| w[0] < w[1]), "tick {k}: counted out of id order");
+                    assert_eq!(calls.len(), 2, "tick {k}: counted again after counting all");
+                } else {
+                    assert!(calls.iter().skip(1).all(|c| c.len() <= COST_BATCH.max(m)), "tick {k}");
+                }
+                outs.push((out, in_view, interest.staleness_max_ticks));
+            }
+            assert_eq!(outs[0], outs[1], "tick {k}: all at once against batches");
+            assert_eq!(outs[0], outs[2], "tick {k}: the rule against batches");
+            // Its own and at most every ship in view.
+            let (sent, in_view) = (outs[0].0.len(), outs[0].1);
+            assert!(sent > 3 && sent <= in_view + 1, "tick {k}: {sent} of {in_view}");
+            assert!(round_robin_ships(bits, 120) < in_view, "tick {k}: the by-age batch alone is the view");
         }
     }
 

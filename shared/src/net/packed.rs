@@ -48,6 +48,7 @@ use std::f64::consts::{PI, TAU};
 use std::sync::atomic::{AtomicU64, Ordering};
 
 use super::bits::{gamma_bits, BitChunk, BitError, BitReader, BitSink, BitWriter};
+use super::sorted::IdTable;
 use crate::buoyancy::sailing::{self, SailParams, SailState, ShipInput};
 use crate::buoyancy::Wind;
 use crate::hash::IdMap;
@@ -347,8 +348,11 @@ static SENDERS: AtomicU64 = AtomicU64::new(0);
 pub struct Sender {
     /// What was sent at each recent tick, oldest first: (tick, time, ships).
     history: VecDeque<Sent>,
-    /// Each ship's baseline, last tick sent and kept prediction.
-    held: IdMap<Held>,
+    /// Each ship's baseline and last tick sent, by id (the budget, the encoder and the acks
+    /// walk it in id order: see [`IdTable`]).
+    held: IdTable<Held>,
+    /// Scratch: ships new to `held`, added after a walk.
+    new_held: Vec<(u32, Held)>,
     /// Ships forgotten, each with the newest tick sent when it was: an ack of that tick or
     /// an older one, arriving late, gives it no baseline (the client forgot it too).
     forgotten: IdMap<u64>,
@@ -362,7 +366,8 @@ impl Default for Sender {
     fn default() -> Self {
         Sender {
             history: VecDeque::new(),
-            held: IdMap::default(),
+            held: IdTable::default(),
+            new_held: Vec::new(),
             forgotten: IdMap::default(),
             counts: SenderCounts::default(),
             serial: SENDERS.fetch_add(1, Ordering::Relaxed),
@@ -434,11 +439,16 @@ impl Sender {
         w.gamma(kept.len() as u64);
         let mut prev: Option<u32> = None;
         let mut scratch = BitWriter::new();
+        // The ids are increasing: one walk through the table.
+        let mut from = 0;
+        let mut new_held = std::mem::take(&mut self.new_held);
+        new_held.clear();
         for &(id, code, plan) in &kept {
             w.gamma(prev.map_or(u64::from(id), |p| u64::from(id - p - 1)));
             prev = Some(id);
-            let held = self.held.entry(id).or_default();
-            let base = held.baseline(tick);
+            let found = self.held.find_from(from, id);
+            from = found.unwrap_or_else(|at| at);
+            let base = found.ok().and_then(|at| self.held.value(at).baseline(tick));
             let mine = (self.serial, tick, time_us, base.map(|b| b.tick));
             let planned = plan.filter(|p| (p.sender, p.tick, p.time_us, p.base_tick) == mine).map(|p| p.body);
             let body = planned.unwrap_or_else(|| body_of(base.as_ref(), id, tick, time_us, &code, model, shared));
@@ -468,8 +478,13 @@ impl Sender {
                     write_full(&mut w, &code);
                 }
             }
-            held.last_sent = Some(tick);
+            match found {
+                Ok(at) => self.held.value_mut(at).last_sent = Some(tick),
+                Err(_) => new_held.push((id, Held { base: None, last_sent: Some(tick) })),
+            }
         }
+        self.held.insert_sorted(&mut new_held);
+        self.new_held = new_held;
         let ships = kept.iter().map(|&(id, code, _)| (id, code)).collect();
         self.history.push_back(Sent { tick, time_us, ships, acked: false });
         while self.history.len() as u64 > HISTORY_TICKS {
@@ -500,7 +515,7 @@ impl Sender {
         model: &Model,
         shared: &dyn Predictions,
     ) -> usize {
-        self.plan_of(tick, time_us, id, code, self.held.get(&id), model, shared).bits()
+        self.plan_of(tick, time_us, id, code, self.held.get(id), model, shared).bits()
     }
 
     /// [`Self::cost_bits_shared`] of each of `ships`, pushed onto `out` in order (the bits
@@ -535,10 +550,19 @@ impl Sender {
         mut out: impl FnMut(Planned),
     ) {
         let mut ships = ships.into_iter().peekable();
+        // Ships in increasing id order are found by one walk through the table; one out of
+        // order starts a search from its beginning.
+        let (mut from, mut last) = (0, None);
         while ships.peek().is_some() {
             let mut held: [Option<(u32, &SailCode, Option<&Held>)>; COST_LOOKAHEAD] = [None; COST_LOOKAHEAD];
             for (slot, (id, code)) in held.iter_mut().zip(ships.by_ref()) {
-                *slot = Some((id, code, self.held.get(&id)));
+                if last.is_none_or(|l| id < l) {
+                    from = 0;
+                }
+                last = Some(id);
+                let found = self.held.find_from(from, id);
+                from = found.unwrap_or_else(|at| at);
+                *slot = Some((id, code, found.ok().map(|at| self.held.value(at))));
             }
             for &(id, code, h) in held.iter().flatten() {
                 out(self.plan_of(tick, time_us, id, code, h, model, shared));
@@ -593,18 +617,32 @@ impl Sender {
                 continue;
             }
             self.counts.acks += 1;
-            // Every ship's entry is read first: those reads' cache misses overlap, where the
-            // updates below would each wait on its own.
-            std::hint::black_box(sent.ships.iter().filter(|(id, _)| self.held.contains_key(id)).count());
+            // The tick's ships are in increasing id order: one walk through the table.
+            let mut from = 0;
             for &(id, code) in &sent.ships {
                 if !self.forgotten.is_empty() && self.forgotten.get(&id).is_some_and(|&newest| t <= newest) {
                     continue;
                 }
-                let held = self.held.entry(id).or_default();
-                if held.base.is_none_or(|b| b.tick < t) {
-                    held.base = Some(Base { tick: t, time_us: sent.time_us, code });
+                let base = Some(Base { tick: t, time_us: sent.time_us, code });
+                match self.held.find_from(from, id) {
+                    Ok(at) => {
+                        from = at;
+                        let held = self.held.value_mut(at);
+                        if held.base.is_none_or(|b| b.tick < t) {
+                            held.base = base;
+                        }
+                    }
+                    // Sent and neither held nor forgotten since: not a sender's own history,
+                    // but held as the ack says.
+                    Err(at) => {
+                        from = at;
+                        self.new_held.push((id, Held { base, last_sent: None }));
+                    }
                 }
             }
+            let mut new_held = std::mem::take(&mut self.new_held);
+            self.held.insert_sorted(&mut new_held);
+            self.new_held = new_held;
         }
     }
 
@@ -612,7 +650,7 @@ impl Sender {
     /// no ack of a tick sent before gives it a baseline again (the client drops what it had
     /// of the ship, so such a baseline would be one it no longer holds).
     pub fn forget(&mut self, id: u32) {
-        self.held.remove(&id);
+        self.held.remove(id);
         if let Some(newest) = self.history.back().map(|h| h.tick) {
             self.forgotten.insert(id, newest);
         }
@@ -1051,6 +1089,19 @@ mod tests {
             tx.plan_many(tick, t_us, ships.iter().map(|(id, c)| (*id, c)), &m, &OwnPredictions, |p| plans.push(p));
             for (p, (id, c)) in plans.iter().zip(&ships) {
                 assert_eq!((p.id(), p.bits()), (*id, tx.cost_bits(tick, t_us, *id, c, &m)), "tick {tick}");
+            }
+            // In any order, the same plans: the baselines of ships in increasing id order are
+            // found by one walk through the sender's table, others by a search.
+            let mut order: Vec<usize> = (0..ships.len()).collect();
+            for i in (1..order.len()).rev() {
+                order.swap(i, (rng.unit() * (i + 1) as f64) as usize % (i + 1));
+            }
+            let mut shuffled = Vec::new();
+            let in_order = order.iter().map(|&i| (ships[i].0, &ships[i].1));
+            tx.plan_many(tick, t_us, in_order, &m, &OwnPredictions, |p| shuffled.push(p));
+            assert_eq!(shuffled.len(), plans.len());
+            for (&i, p) in order.iter().zip(&shuffled) {
+                assert_eq!(*p, plans[i], "tick {tick}: ship {} planned out of order", ships[i].0);
             }
             // Every plan's delta made to read as a whole state: had the encoder used any
             // of them, its bytes would differ.
