@@ -336,12 +336,16 @@ impl Cascade {
                         row[c0..c1].fill(Complex32::new(0.0, 0.0));
                     }
                 }
+                // The block's eight rows, split once: each column's eight values (one cache
+                // line of the intermediate) go to one index of each, a fixed-length loop.
+                let mut split = tmp.chunks_exact_mut(n);
+                let mut lines: [&mut [Complex32]; BLOCK] = std::array::from_fn(|_| split.next().expect("a row"));
                 for &(r0, len, c0) in &self.runs {
-                    for k in 0..len {
-                        let src: &[Complex32; BLOCK] =
-                            (&inter[(c0 + k) * n + y0..(c0 + k) * n + y0 + BLOCK]).try_into().expect("a block");
-                        for (row, v) in tmp.chunks_exact_mut(n).zip(src) {
-                            row[r0 + k] = *v;
+                    let cols = &inter[c0 * n..(c0 + len) * n];
+                    for (k, col) in cols.chunks_exact(n).enumerate() {
+                        let src: &[Complex32; BLOCK] = col[y0..y0 + BLOCK].try_into().expect("a block");
+                        for (line, v) in lines.iter_mut().zip(src) {
+                            line[r0 + k] = *v;
                         }
                     }
                 }
