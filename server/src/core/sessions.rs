@@ -10,8 +10,8 @@ use std::collections::{BTreeMap, VecDeque};
 use std::net::{IpAddr, SocketAddr};
 
 use swell_shared::buoyancy::ShipInput;
-use swell_shared::hash::IdSet;
 use swell_shared::net::protocol::{ClientHello, ClientMessage, ClockPong, Event, ServerMessage};
+use swell_shared::net::sorted::IdTable;
 use swell_shared::net::{codec, packed};
 use swell_shared::WorldTime;
 use tracing::warn;
@@ -64,7 +64,7 @@ pub(super) struct Session {
     pub interest: Interest,
     /// The ships whose classes it was told (in a `ShipClasses` before the first snapshot
     /// that carried each); a ship that leaves the world leaves the set.
-    pub classes_told: IdSet,
+    pub classes_told: IdTable<()>,
     /// Its packed snapshots' baselines and history.
     pub packed: packed::Sender,
     /// Whether a datagram of it was taken (a ping or an input): snapshots go only to a
@@ -92,7 +92,7 @@ impl Session {
             abuse: Abuse::new(now),
             blocked_since: None,
             interest: Interest::default(),
-            classes_told: IdSet::default(),
+            classes_told: IdTable::default(),
             packed: packed::Sender::new(),
             heard: false,
         }
@@ -439,7 +439,7 @@ impl Clients {
     pub fn ship_left(&mut self, id: u32, except: Option<ClientId>) -> Vec<Output> {
         let mut out = Vec::new();
         for (client, s) in &mut self.sessions {
-            if !s.classes_told.remove(&id) {
+            if s.classes_told.remove(id).is_none() {
                 continue;
             }
             s.packed.forget(id);

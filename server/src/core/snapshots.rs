@@ -154,10 +154,15 @@ impl Server {
             // A client whose ship is not in this tick's frame sees around the origin.
             let mut chosen = interest.choose(&frame, own, [0.0; 2], r.view_radius_m, bits, full_bits, cost);
             interest.order_by_id(&frame, &mut chosen);
-            // The classes of ships it sees for the first time go first, on the stream.
-            let untold: Vec<ShipClassOf> = chosen
+            // The classes of ships it sees for the first time go first, on the stream (the
+            // ships in id order: one walk through the set told).
+            let mut fresh: Vec<u32> = Vec::new();
+            s.classes_told.insert_missing(chosen.iter().map(|&i| frame.ships[i].id), (), |id| fresh.push(id));
+            // `fresh` is in the order of `chosen`: one pass finds each one's ship.
+            let mut at = chosen.iter();
+            let untold: Vec<ShipClassOf> = fresh
                 .iter()
-                .filter(|&&i| s.classes_told.insert(frame.ships[i].id))
+                .filter_map(|&id| at.find(|&&i| frame.ships[i].id == id))
                 .map(|&i| ShipClassOf { id: frame.ships[i].id, class: classes[i].to_string() })
                 .collect();
             let probe = own.and_then(|id| frame.index_of(id)).map(|i| probes[i]);

@@ -12,7 +12,7 @@ pub mod codec;
 pub mod interp;
 pub mod packed;
 pub mod protocol;
-mod sorted;
+pub mod sorted;
 pub mod validate;
 
 #[cfg(test)]

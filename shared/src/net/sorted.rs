@@ -9,10 +9,18 @@
 //! searches the ids and then reads one value.
 
 /// Values by id, sorted (see the module docs).
-#[derive(Debug, Clone, Default)]
-pub(super) struct IdTable<T> {
+#[derive(Debug, Clone)]
+pub struct IdTable<T> {
     ids: Vec<u32>,
     values: Vec<T>,
+    /// Scratch of [`Self::insert_missing`].
+    pending: Vec<(u32, T)>,
+}
+
+impl<T> Default for IdTable<T> {
+    fn default() -> Self {
+        IdTable { ids: Vec::new(), values: Vec::new(), pending: Vec::new() }
+    }
 }
 
 /// How far [`IdTable::find_from`] looks ahead one entry at a time before it bisects what is
@@ -27,7 +35,7 @@ impl<T> IdTable<T> {
     }
 
     /// The value of `id`.
-    pub(super) fn get(&self, id: u32) -> Option<&T> {
+    pub fn get(&self, id: u32) -> Option<&T> {
         self.find_from(0, id).ok().map(|at| &self.values[at])
     }
 
@@ -35,7 +43,7 @@ impl<T> IdTable<T> {
     /// increasing id order passes each answer's position (or insertion point) back as the next
     /// `from`. Every id before `from` must be less than `id` (else the answer is wrong, but
     /// still within the table).
-    pub(super) fn find_from(&self, from: usize, id: u32) -> Result<usize, usize> {
+    pub fn find_from(&self, from: usize, id: u32) -> Result<usize, usize> {
         let from = from.min(self.ids.len());
         let rest = &self.ids[from..];
         for (i, &x) in rest.iter().take(SCAN).enumerate() {
@@ -53,17 +61,17 @@ impl<T> IdTable<T> {
     }
 
     /// The value at position `at` (from [`Self::find_from`]).
-    pub(super) fn value(&self, at: usize) -> &T {
+    pub fn value(&self, at: usize) -> &T {
         &self.values[at]
     }
 
     /// The value at position `at`, to change.
-    pub(super) fn value_mut(&mut self, at: usize) -> &mut T {
+    pub fn value_mut(&mut self, at: usize) -> &mut T {
         &mut self.values[at]
     }
 
-    /// Removes `id`, if held.
-    pub(super) fn remove(&mut self, id: u32) -> Option<T> {
+    /// Removes `id`, if held, and gives its value.
+    pub fn remove(&mut self, id: u32) -> Option<T> {
         let at = self.find_from(0, id).ok()?;
         self.ids.remove(at);
         Some(self.values.remove(at))
@@ -71,6 +79,37 @@ impl<T> IdTable<T> {
 }
 
 impl<T: Copy> IdTable<T> {
+    /// Adds each of `ids` that the table does not hold, with `value`, calling `fresh` with
+    /// each one added, in one walk and one merge when `ids` are increasing (an id out of order
+    /// is searched from the beginning; one repeated is added once).
+    pub fn insert_missing(&mut self, ids: impl IntoIterator<Item = u32>, value: T, mut fresh: impl FnMut(u32)) {
+        let mut pending = std::mem::take(&mut self.pending);
+        pending.clear();
+        let (mut from, mut last, mut most) = (0, None, None);
+        for id in ids {
+            if last.is_some_and(|l| id <= l) {
+                from = 0;
+            }
+            last = Some(id);
+            // Past every id before it, it cannot be pending yet.
+            let in_order = most.is_none_or(|m| id > m);
+            most = most.max(Some(id));
+            match self.find_from(from, id) {
+                Ok(at) => from = at,
+                Err(at) => {
+                    from = at;
+                    if in_order || !pending.iter().any(|&(p, _)| p == id) {
+                        pending.push((id, value));
+                        fresh(id);
+                    }
+                }
+            }
+        }
+        pending.sort_unstable_by_key(|e| e.0);
+        self.insert_sorted(&mut pending);
+        self.pending = pending;
+    }
+
     /// Adds the entries of `new` (drained), which must be in increasing id order and hold no
     /// id the table holds, in one merge from the back: a tick's new ships cost one pass over
     /// the table, not one shift each.
@@ -78,7 +117,7 @@ impl<T: Copy> IdTable<T> {
     /// # Panics
     ///
     /// In debug builds, if `new` is out of order or repeats an id the table holds.
-    pub(super) fn insert_sorted(&mut self, new: &mut Vec<(u32, T)>) {
+    pub fn insert_sorted(&mut self, new: &mut Vec<(u32, T)>) {
         if new.is_empty() {
             return;
         }
@@ -173,6 +212,23 @@ mod tests {
                 assert_eq!(table.get(id), model.get(&id));
             }
         }
+    }
+
+    #[test]
+    fn missing_ids_are_added_once_in_order_or_not() {
+        let mut table: IdTable<()> = IdTable::default();
+        let mut told = Vec::new();
+        table.insert_missing([3, 5, 9], (), |id| told.push(id));
+        table.insert_missing([1, 5, 7, 9, 12], (), |id| told.push(id));
+        assert_eq!(told, [3, 5, 9, 1, 7, 12]);
+        // Out of order and repeated: each added once, the table still sorted.
+        table.insert_missing([20, 15, 20, 3, 15, 2], (), |id| told.push(id));
+        assert_eq!(told[6..], [20, 15, 2]);
+        assert_eq!(table.ids, [1, 2, 3, 5, 7, 9, 12, 15, 20]);
+        assert_eq!(table.remove(7), Some(()));
+        assert_eq!(table.remove(7), None);
+        table.insert_missing([7], (), |id| told.push(id));
+        assert_eq!(told.last(), Some(&7), "a removed id is new again");
     }
 
     #[test]
