@@ -417,10 +417,13 @@ impl Session {
                     self.replicas.class_told(s.id, &s.class);
                 }
             }
-            E::ShipRemoved { id } => {
-                self.ships.removed(id);
-                self.replicas.removed(id);
-                self.emit(Event::ShipRemoved { id });
+            // A removal overtaken by the ship's return (its whole state came as a datagram,
+            // newer than the removal's tick) leaves the ship in the world.
+            E::ShipRemoved { id, tick } => {
+                if self.replicas.removed(id, tick) {
+                    self.ships.removed(id);
+                    self.emit(Event::ShipRemoved { id });
+                }
             }
             E::WorldChanged { time_us, world_toml, sea_bands } => match self.world.change(&world_toml, &sea_bands) {
                 Ok(world) => {

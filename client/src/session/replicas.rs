@@ -110,10 +110,16 @@ impl Replicas {
         self.class_of.insert(id, class.to_string());
     }
 
-    pub(super) fn removed(&mut self, id: u32) {
+    /// Ship `id` left the world after snapshot `tick`: its states of then and before are
+    /// dropped, and, unless a newer one is held (the ship came back, its whole state ahead of
+    /// the removal), its class and replica too. Gives whether the ship is gone.
+    pub(super) fn removed(&mut self, id: u32, tick: u64) -> bool {
+        if self.receiver.forget_through(id, tick) {
+            return false;
+        }
         self.class_of.remove(&id);
         self.replicas.remove(&id);
-        self.receiver.forget(id);
+        true
     }
 
     /// Decodes `s`; on an error nothing changes.

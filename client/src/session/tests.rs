@@ -560,7 +560,7 @@ fn server_events_reach_the_driver_and_the_world() {
     let stream = |e: Wire| Input::Stream { conn: c, message: ServerMessage::Event(e) };
     p.s.handle(p.now, stream(Wire::ShipClasses { ships: vec![ShipClassOf { id: 8, class: "sloop".into() }] }));
     assert_eq!(p.s.hull(8).beam_m, 4.0);
-    p.s.handle(p.now, stream(Wire::ShipRemoved { id: 8 }));
+    p.s.handle(p.now, stream(Wire::ShipRemoved { id: 8, tick: 0 }));
     assert_eq!(p.s.hull(8), DEFAULT_HULL);
     assert_eq!(p.take_events(), vec![Event::ShipRemoved { id: 8 }], "the driver is told");
     // Ships beyond the Welcome's, as they come into view.
@@ -840,8 +840,14 @@ fn ships_are_posed_on_the_clients_own_sea_and_sail_on_between_updates() {
     p.s.handle(p.now, Input::Stream { conn: c, message: ServerMessage::Event(told) });
     let s = posed(&mut p, 16, &[(1, 8.0), (9, 50.0)]);
     assert_eq!(s.ships.iter().map(|x| x.id).collect::<Vec<_>>(), [1, 2, 9]);
-    let removed = Wire::ShipRemoved { id: 2 };
+    // Ship 9 left after tick 15 and came back: its whole state of tick 16 overtook the news,
+    // which leaves it in the world (protocol 7). Ship 2 left after tick 16: it goes.
+    let overtaken = Wire::ShipRemoved { id: 9, tick: 15 };
+    p.s.handle(p.now, Input::Stream { conn: c, message: ServerMessage::Event(overtaken) });
+    assert_eq!(p.take_events(), vec![], "a removal older than the ship's state");
+    let removed = Wire::ShipRemoved { id: 2, tick: 16 };
     p.s.handle(p.now, Input::Stream { conn: c, message: ServerMessage::Event(removed) });
+    assert_eq!(p.take_events(), vec![Event::ShipRemoved { id: 2 }]);
     let s = posed(&mut p, 17, &[(1, 8.5)]);
     assert_eq!(s.ships.iter().map(|x| x.id).collect::<Vec<_>>(), [1, 9]);
     // Not updated for longer than the timeout: out of view.

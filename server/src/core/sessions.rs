@@ -442,9 +442,10 @@ impl Clients {
             if s.classes_told.remove(id).is_none() {
                 continue;
             }
-            s.packed.forget(id);
+            let tick = s.packed.forget(id);
             if s.ship().is_some() && Some(*client) != except {
-                out.push(Output::Send { client: *client, message: ServerMessage::Event(Event::ShipRemoved { id }) });
+                let message = ServerMessage::Event(Event::ShipRemoved { id, tick });
+                out.push(Output::Send { client: *client, message });
             }
         }
         out

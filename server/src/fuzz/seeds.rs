@@ -140,7 +140,7 @@ pub fn server_messages() -> Vec<(&'static str, ServerMessage)> {
                 ],
             }),
         ),
-        ("ship_removed", ServerMessage::Event(Event::ShipRemoved { id: 4 })),
+        ("ship_removed", ServerMessage::Event(Event::ShipRemoved { id: 4, tick: 12 })),
         (
             "migrate",
             ServerMessage::Event(Event::Migrate {

@@ -648,12 +648,15 @@ impl Sender {
 
     /// Forgets a ship (out of the client's view, or gone): it is sent whole next time, and
     /// no ack of a tick sent before gives it a baseline again (the client drops what it had
-    /// of the ship, so such a baseline would be one it no longer holds).
-    pub fn forget(&mut self, id: u32) {
+    /// of the ship, so such a baseline would be one it no longer holds). Gives the newest
+    /// tick sent (0 if none), for the client's [`Receiver::forget_through`].
+    pub fn forget(&mut self, id: u32) -> u64 {
         self.held.remove(id);
-        if let Some(newest) = self.history.back().map(|h| h.tick) {
+        let newest = self.history.back().map(|h| h.tick);
+        if let Some(newest) = newest {
             self.forgotten.insert(id, newest);
         }
+        newest.unwrap_or(0)
     }
 }
 
@@ -951,6 +954,23 @@ impl Receiver {
     /// Forgets a ship that left the world.
     pub fn forget(&mut self, id: u32) {
         self.codes.remove(&id);
+    }
+
+    /// Forgets ship `id`'s states of `tick` and older (the sender's [`Sender::forget`] gave
+    /// `tick`: it uses none of them again); gives whether a newer state is still held, the
+    /// ship back in the world since (its whole state can arrive before the removal, which
+    /// comes on another path). With the newer state kept, the deltas the sender bases on it
+    /// still decode.
+    pub fn forget_through(&mut self, id: u32, tick: u64) -> bool {
+        let Some(c) = self.codes.get_mut(&id) else { return false };
+        while c.front().is_some_and(|e| e.0 <= tick) {
+            c.pop_front();
+        }
+        if c.is_empty() {
+            self.codes.remove(&id);
+            return false;
+        }
+        true
     }
 }
 
@@ -1513,6 +1533,64 @@ mod tests {
             assert!(send(&mut tx, &mut rx).0.is_ok());
         }
         assert!(tx.forgotten.is_empty(), "kept past its ticks: {:?}", tx.forgotten);
+    }
+
+    /// A ship that leaves and comes back, whose whole state (a datagram) arrives before the
+    /// news that it left (the stream): the removal names the newest tick sent before it, so
+    /// the client drops only the states the sender will not name again, keeps the return's,
+    /// and the deltas sent against it decode. Forgetting the ship whole, as before protocol
+    /// 7, refuses every snapshot after the late removal until the baseline ages out.
+    #[test]
+    fn a_removal_overtaken_by_the_ships_return_keeps_the_return() {
+        let m = model();
+        for whole in [false, true] {
+            let mut fleet = Fleet::new(3);
+            let (mut tx, mut rx) = (Sender::new(), Receiver::new());
+            let id = fleet.ships[1].0;
+            let mut tick = 0u64;
+            let mut send = |tx: &mut Sender, rx: &mut Receiver, skip: Option<u32>| {
+                tick += 1;
+                let mut ships = fleet.step(&m);
+                ships.retain(|s| Some(s.0) != skip);
+                let packet = tx.encode(tick, tick as i64 * 100_000, &ships, &m);
+                let got = rx.decode(tick, tick as i64 * 100_000, &packet, &m);
+                if got.is_ok() {
+                    tx.ack(rx.ack().expect("decoded"));
+                }
+                got.map(|g| g.iter().any(|s| s.0 == id))
+            };
+            for _ in 0..5 {
+                assert_eq!(send(&mut tx, &mut rx, None), Ok(true));
+            }
+            // The ship leaves (the server forgets it), is out of the world for a tick, and
+            // comes back whole; the client decodes that and acks it before the removal comes.
+            let removed = tx.forget(id);
+            assert_eq!(removed, 5, "the newest tick sent");
+            assert_eq!(send(&mut tx, &mut rx, Some(id)), Ok(false));
+            let full = tx.counts.full;
+            assert_eq!(send(&mut tx, &mut rx, None), Ok(true));
+            assert_eq!(tx.counts.full, full + 1, "the returning ship goes whole");
+            if whole {
+                rx.forget(id);
+            } else {
+                assert!(rx.forget_through(id, removed), "the return's state is kept");
+            }
+            let next = send(&mut tx, &mut rx, None);
+            if whole {
+                assert_eq!(next, Err(PackedError::NoBaseline { id, tick: 7 }), "the old rule's fault");
+            } else {
+                assert_eq!(next, Ok(true), "a delta against the return");
+                for _ in 0..3 {
+                    assert_eq!(send(&mut tx, &mut rx, None), Ok(true));
+                }
+                // A removal in order (no return since) drops every state of the ship.
+                let removed = tx.forget(id);
+                assert!(!rx.forget_through(id, removed), "nothing newer than the removal");
+                assert_eq!(send(&mut tx, &mut rx, Some(id)), Ok(false));
+                assert_eq!(send(&mut tx, &mut rx, None), Ok(true), "back whole again");
+                assert!(!rx.forget_through(9_999, 3), "a ship never held");
+            }
+        }
     }
 
     /// A receiver keeps of each ship no state older than `REORDER_TICKS` before the newest

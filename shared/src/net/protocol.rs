@@ -26,8 +26,8 @@ use serde::{Deserialize, Serialize};
 /// Protocol version; a peer with another version is rejected. It also names the sea's
 /// definition: two peers of one version compute the same waves from the same
 /// [`crate::WorldParams`] (6: each mode's energy integrated over its lattice cell, and
-/// `bands.peak_cells`).
-pub const PROTOCOL_VERSION: u32 = 6;
+/// `bands.peak_cells`; 7: `ShipRemoved` names the tick it follows).
+pub const PROTOCOL_VERSION: u32 = 7;
 /// QUIC ALPN identifier.
 pub const ALPN: &[u8] = b"swell/6";
 
@@ -320,6 +320,11 @@ pub enum Event {
     ShipRemoved {
         /// Ship id.
         id: u32,
+        /// The newest snapshot tick sent to this client before the ship left: its states of
+        /// this tick and older are gone. A state of a later tick is the ship back in the
+        /// world (it can return, and its whole state's datagram overtake this message on the
+        /// stream).
+        tick: u64,
     },
     /// Your ship sailed into another grid cell and that cell's server owns it now: connect
     /// there and present the token; the pose continues on the same world time.

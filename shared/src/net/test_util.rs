@@ -127,7 +127,7 @@ pub fn server_messages() -> Vec<ServerMessage> {
                 ShipClassOf { id: 9_000, class: "frigate".into() },
             ],
         }),
-        ServerMessage::Event(Event::ShipRemoved { id: 4 }),
+        ServerMessage::Event(Event::ShipRemoved { id: 4, tick: 12 }),
         ServerMessage::Event(Event::ServerShutdown { reason: "maintenance".into() }),
         ServerMessage::Event(Event::WorldChanged {
             time_us: 12_000_000,
