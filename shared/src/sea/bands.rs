@@ -233,6 +233,12 @@ mod tests {
         for s in &specs {
             assert!(s.k_max <= (s.n as f64 / 2.0 - 1.0) * s.dk() + 1e-9);
         }
+        // The finest band reaches its lattice's top (the last ring below Nyquist), one band
+        // alone too.
+        let one = BandConfig { count: 1, ..BandConfig::default() }.layout().unwrap();
+        for last in [specs.last().unwrap(), &one[0]] {
+            assert_eq!(last.k_max, ((last.n / 2) as f64 - 1.0) * TAU / last.patch_m, "{last:?}");
+        }
     }
 
     #[test]
