@@ -355,6 +355,85 @@ mod tests {
         }
     }
 
+    /// An oblique Gerstner wave travelling along `(cos dir, sin dir)`: both displacement
+    /// components, both slopes and the Jacobian's cross terms are non-zero.
+    struct Oblique {
+        a: f64,
+        k: f64,
+        lambda: f64,
+        dir: f64,
+    }
+
+    impl DisplacedSurface for Oblique {
+        fn displacement_and_jacobian(&self, x: f64, y: f64) -> ([f64; 3], [f64; 4]) {
+            let (uy, ux) = self.dir.sin_cos();
+            let (s, c) = (self.k * (ux * x + uy * y)).sin_cos();
+            let d = -self.lambda * self.a * s;
+            let j = -self.lambda * self.a * self.k * c;
+            ([d * ux, d * uy, self.a * c], [j * ux * ux, j * ux * uy, j * uy * ux, j * uy * uy])
+        }
+    }
+
+    /// Against the oblique wave's exact inverse, worked apart from the code: along the wave
+    /// the map is `u + D(u)` in one variable, solved by bisection, and across it nothing
+    /// moves. Every converged answer is within its tolerance, and every answer within it
+    /// (off a fold) is called converged, for the fixed point at 1 to 4 iterations too.
+    #[test]
+    fn both_methods_invert_an_oblique_wave_in_two_dimensions() {
+        let w = Oblique { a: 1.2, k: 0.25, lambda: 1.0, dir: 0.6 }; // lambda a k = 0.3
+        let (uy, ux) = w.dir.sin_cos();
+        let exact = |x: f64, y: f64| {
+            let u = ux * x + uy * y;
+            // u_s - lambda a sin(k u_s) = u is increasing in u_s: bisect.
+            let (mut lo, mut hi) = (u - 2.0 * w.a, u + 2.0 * w.a);
+            for _ in 0..200 {
+                let mid = 0.5 * (lo + hi);
+                if mid - w.lambda * w.a * (w.k * mid).sin() < u {
+                    lo = mid;
+                } else {
+                    hi = mid;
+                }
+            }
+            let us = 0.5 * (lo + hi);
+            let push = w.lambda * w.a * (w.k * us).sin();
+            ([x + push * ux, y + push * uy], w.a * (w.k * us).cos())
+        };
+        let (mut within, mut outside) = (0, 0);
+        for i in 0..15 {
+            for j in 0..15 {
+                let (x, y) = (i as f64 * 2.31 - 17.0, j as f64 * 1.93 - 11.0);
+                let (source, height) = exact(x, y);
+                let nw = height_at(&w, x, y, HeightMethod::Newton { max_iterations: 30, tolerance_m: 1e-9 });
+                // Newton's quadratic convergence: a step off the true Jacobian still gets
+                // there through the line search, but in more iterations.
+                assert!(nw.converged() && nw.iterations <= 5, "({x}, {y}): {nw:?}");
+                assert!((nw.height_m - height).abs() < 1e-6, "({x}, {y}): {} against {height}", nw.height_m);
+                for a in 0..2 {
+                    assert!(
+                        (nw.source[a] - source[a]).abs() < 1e-6,
+                        "({x}, {y}): source {:?} against {source:?}",
+                        nw.source
+                    );
+                }
+                let tol = 1e-3;
+                for iterations in 1..=4 {
+                    let fp = height_at(&w, x, y, HeightMethod::FixedPoint { iterations, tolerance_m: tol });
+                    let d = w.displacement(fp.source[0], fp.source[1]);
+                    let r = (fp.source[0] + d[0] - x).hypot(fp.source[1] + d[1] - y);
+                    assert!((fp.residual_m - r).abs() < 1e-12, "({x}, {y}): residual {} against {r}", fp.residual_m);
+                    assert_eq!(fp.converged(), r <= tol, "({x}, {y}), {iterations} iterations: {fp:?}");
+                    if r <= tol {
+                        within += 1;
+                    } else if r < 0.04 {
+                        outside += 1; // between the tolerance and sqrt(2 tolerance)
+                    }
+                }
+            }
+        }
+        // Both sides of the tolerance are tried (71 and 370 of the 900 answers when written).
+        assert!(within > 40 && outside > 200, "{within} fixed-point answers within 1 mm, {outside} within 4 cm");
+    }
+
     #[test]
     fn both_methods_invert_a_mild_trochoid() {
         let t = Trochoid { a: 1.0, k: 0.1, lambda: 1.0 }; // ak = 0.1
