@@ -372,8 +372,8 @@ impl Interest {
     /// first, then by age, then by priority. `cost(ships, out)` pushes onto `out` what each
     /// frame ship of `ships` costs this client, at most `full_bits` (it is asked for a few
     /// at a time, 16 ships a batch, or, when most of the view is likely sent, once for every
-    /// ship in view, in increasing id order). The view is centred on its own ship, or on `fallback`
-    /// when the frame does not hold it.
+    /// ship in view, in increasing id order). The view is centred on its own ship, or on
+    /// `fallback` when the frame does not hold it.
     #[allow(clippy::too_many_arguments)]
     pub fn choose(
         &mut self,

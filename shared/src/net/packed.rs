@@ -441,8 +441,6 @@ impl Sender {
         let mut scratch = BitWriter::new();
         // The ids are increasing: one walk through the table.
         let mut from = 0;
-        let mut new_held = std::mem::take(&mut self.new_held);
-        new_held.clear();
         for &(id, code, plan) in &kept {
             w.gamma(prev.map_or(u64::from(id), |p| u64::from(id - p - 1)));
             prev = Some(id);
@@ -480,11 +478,10 @@ impl Sender {
             }
             match found {
                 Ok(at) => self.held.value_mut(at).last_sent = Some(tick),
-                Err(_) => new_held.push((id, Held { base: None, last_sent: Some(tick) })),
+                Err(_) => self.new_held.push((id, Held { base: None, last_sent: Some(tick) })),
             }
         }
-        self.held.insert_sorted(&mut new_held);
-        self.new_held = new_held;
+        self.held.insert_sorted(&mut self.new_held);
         let ships = kept.iter().map(|&(id, code, _)| (id, code)).collect();
         self.history.push_back(Sent { tick, time_us, ships, acked: false });
         while self.history.len() as u64 > HISTORY_TICKS {
@@ -632,17 +629,15 @@ impl Sender {
                             held.base = base;
                         }
                     }
-                    // Sent and neither held nor forgotten since: not a sender's own history,
-                    // but held as the ack says.
+                    // Sent, so held since, unless forgotten (skipped above): not reached
+                    // through this API, but the ack's state would be held, as it always was.
                     Err(at) => {
                         from = at;
                         self.new_held.push((id, Held { base, last_sent: None }));
                     }
                 }
             }
-            let mut new_held = std::mem::take(&mut self.new_held);
-            self.held.insert_sorted(&mut new_held);
-            self.new_held = new_held;
+            self.held.insert_sorted(&mut self.new_held);
         }
     }
 

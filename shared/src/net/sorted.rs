@@ -117,13 +117,10 @@ impl<T: Copy> IdTable<T> {
     /// # Panics
     ///
     /// In debug builds, if `new` is out of order or repeats an id the table holds.
-    pub fn insert_sorted(&mut self, new: &mut Vec<(u32, T)>) {
-        if new.is_empty() {
-            return;
-        }
+    pub(super) fn insert_sorted(&mut self, new: &mut Vec<(u32, T)>) {
         debug_assert!(new.windows(2).all(|w| w[0].0 < w[1].0), "new entries out of order");
-        let (old, add) = (self.ids.len(), new.len());
         let Some(&(_, fill)) = new.first() else { return };
+        let (old, add) = (self.ids.len(), new.len());
         self.ids.resize(old + add, 0);
         self.values.resize(old + add, fill);
         // Fill from the back: the largest of what is left of either goes last.
