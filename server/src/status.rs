@@ -12,6 +12,11 @@ pub struct TickStats {
     /// the tick computed, apart from the time it waited for a core.
     cpu_sum_ms: f64,
     max_ms: f64,
+    /// Every tick's wall time in the window, ms, in order (ten a second at 10 Hz): a
+    /// report over many windows takes its percentiles from these, not from the maxima.
+    ms: Vec<f64>,
+    /// The same ticks' CPU time on the ticking thread, ms.
+    cpu_ms: Vec<f64>,
     late_max_us: i64,
     /// Ticks run and skipped, and the latest lateness, at the start of the window.
     core_at_start: crate::core::TickTiming,
@@ -31,7 +36,20 @@ impl TickStats {
         self.sum_ms += ms;
         self.cpu_sum_ms += cpu_ms;
         self.max_ms = self.max_ms.max(ms);
+        // A window of a stalled second could hold many: the list keeps the first 1,000.
+        if self.ms.len() < MAX_LISTED_TICKS {
+            self.ms.push(ms);
+            self.cpu_ms.push(cpu_ms);
+        }
     }
+}
+
+/// The most ticks a window lists (a second holds ten at 10 Hz).
+const MAX_LISTED_TICKS: usize = 1_000;
+
+/// Durations rounded to the microsecond, for a status line.
+fn listed(ms: &[f64]) -> Vec<f64> {
+    ms.iter().map(|&ms| (ms * 1e3).round() / 1e3).collect()
 }
 
 /// The store's latest and longest commit, ms.
@@ -61,7 +79,8 @@ pub fn report(core: &Server, w: &TickStats, commit_ms: Option<CommitMs>, json: b
             "{}",
             serde_json::json!({
                 "tick": sim.tick_number(), "world_time_us": sim.time().as_micros(), "tick_mean_ms": mean,
-                "tick_cpu_mean_ms": cpu_mean, "tick_max_ms": w.max_ms, "tick_late_ms": late_ms, "ticks_skipped": skipped,
+                "tick_cpu_mean_ms": cpu_mean, "tick_max_ms": w.max_ms,
+                "tick_ms": listed(&w.ms), "tick_cpu_ms": listed(&w.cpu_ms), "tick_late_ms": late_ms, "ticks_skipped": skipped,
                 "clients": core.client_count(), "counters": sim.counters(), "requests": core.request_counts(),
                 "ships": ships,
                 "grid": core.cell_id().map(|c| serde_json::json!({

@@ -13,8 +13,11 @@
 //!   (bytes, ships in view, every connection's staleness, time to Welcome and to the first
 //!   snapshot).
 //!
-//! The status line gives each second's mean and max tick, not every tick: the p99 quoted
-//! is the p99 of the per-second maxima, an upper bound on the p99 of the ticks.
+//! The status line lists each second's ticks (wall time, and the ticking thread's CPU
+//! time): `tick_p99_ms` is the p99 of every tick of the selected seconds,
+//! `tick_cpu_p99_ms` the same of their CPU time (apart from waits for a core; the rayon
+//! pool's share not counted), and `tick_p99_ms_upper` the p99 of the per-second maxima (the
+//! figure of earlier runs, whose status lines had only the mean and max).
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
@@ -146,9 +149,17 @@ pub fn tick_figures(lines: &[Value], clients: Option<u64>, skip: usize) -> Value
     let f = |k: &str| sel.iter().filter_map(|l| l[k].as_f64()).collect::<Vec<_>>();
     let means = f("tick_mean_ms");
     let maxes = f("tick_max_ms");
+    // Every tick of the selected seconds (a status line lists its window's ticks).
+    let every =
+        |k: &str| sel.iter().filter_map(|l| l[k].as_array()).flatten().filter_map(Value::as_f64).collect::<Vec<_>>();
+    let (ticks, cpu) = (every("tick_ms"), every("tick_cpu_ms"));
     json!({
         "seconds": sel.len(),
         "tick_mean_ms": (!means.is_empty()).then(|| means.iter().sum::<f64>() / means.len() as f64),
+        "ticks": ticks.len(),
+        "tick_p50_ms": crate::soak::percentile(ticks.clone(), 0.5),
+        "tick_p99_ms": crate::soak::percentile(ticks.clone(), 0.99),
+        "tick_cpu_p99_ms": crate::soak::percentile(cpu, 0.99),
         "tick_p99_ms_upper": crate::soak::percentile(maxes.clone(), 0.99),
         "tick_max_ms": maxes.iter().copied().reduce(f64::max),
         "tick_late_max_ms": f("tick_late_ms").into_iter().fold(None, |m: Option<f64>, v| Some(m.map_or(v, |m| m.max(v)))),
@@ -231,5 +242,39 @@ mod tests {
         assert_eq!(text, fleet_scene(base, 1_000, 6_400.0).unwrap(), "not the same file twice");
         assert!(fleet_scene(base, 0, 100.0).unwrap_err().to_string().contains("--ships 0"));
         assert!(fleet_scene(base, 10, f64::NAN).unwrap_err().to_string().contains("--side-m"));
+    }
+
+    #[test]
+    fn the_tick_percentiles_are_of_every_listed_tick_of_the_selected_seconds() {
+        // Three seconds with 2 clients, of ten ticks each (1 to 30 ms, one each), and one
+        // second with 1 client whose ticks would lift every figure if it were counted.
+        let mut lines: Vec<Value> = (0..3)
+            .map(|s| {
+                let ms: Vec<f64> = (1..=10).map(|i| f64::from(s * 10 + i)).collect();
+                let cpu: Vec<f64> = ms.iter().map(|m| m / 2.0).collect();
+                let mean = ms.iter().sum::<f64>() / 10.0;
+                json!({"clients": 2, "tick_mean_ms": mean, "tick_max_ms": ms[9], "tick_ms": ms, "tick_cpu_ms": cpu})
+            })
+            .collect();
+        lines.push(json!({"clients": 1, "tick_mean_ms": 500.0, "tick_max_ms": 900.0, "tick_ms": [900.0], "tick_cpu_ms": [900.0]}));
+        let t = tick_figures(&lines, Some(2), 0);
+        assert_eq!(t["ticks"], 30);
+        // Of 30 sorted ticks, the p99 is at index round(29 * 0.99) = 29 and the p50 at 15.
+        assert_eq!(t["tick_p99_ms"], 30.0);
+        assert_eq!(t["tick_p50_ms"], 16.0);
+        assert_eq!(t["tick_cpu_p99_ms"], 15.0);
+        assert_eq!(t["tick_p99_ms_upper"], 30.0);
+        assert_eq!(t["seconds"], 3);
+        // Skipping the first second leaves twenty ticks, 11 to 30 ms.
+        let t = tick_figures(&lines, Some(2), 1);
+        assert_eq!((t["ticks"].as_u64(), t["tick_p50_ms"].as_f64()), (Some(20), Some(21.0)));
+        // Lines without lists (an older server) give no percentiles, and the upper bound.
+        let old: Vec<Value> =
+            (0..5).map(|i| json!({"clients": 2, "tick_mean_ms": 1.0, "tick_max_ms": f64::from(i)})).collect();
+        let t = tick_figures(&old, Some(2), 0);
+        assert_eq!(
+            (t["ticks"].as_u64(), t["tick_p99_ms"].is_null(), t["tick_p99_ms_upper"].as_f64()),
+            (Some(0), true, Some(4.0))
+        );
     }
 }

@@ -369,7 +369,8 @@ impl Interest {
 
     /// The ships to send this tick to a client whose ship is `own` (if it is in the frame),
     /// as indices into [`Frame::ships`], within `bits` (see [`ship_bits_budget`]): its own
-    /// first, then by age, then by priority. `cost(ships, out)` pushes onto `out` what each
+    /// first, then by age, then by priority; or, when the whole view fits, its own and then
+    /// every ship in view in increasing id order, with no priority worked out. `cost(ships, out)` pushes onto `out` what each
     /// frame ship of `ships` costs this client, at most `full_bits` (it is asked for a few
     /// at a time, 16 ships a batch, or, when most of the view is likely sent, once for every
     /// ship in view, in increasing id order). The view is centred on its own ship, or on
@@ -440,9 +441,8 @@ impl Interest {
                 _ => fresh,
             };
             t.seen = k;
-            let s = &frame.ships[i as usize];
-            let drift = t.sent.as_ref().map_or(0.0, |sent| drift(sent, s, frame.time_us));
-            t.priority += weight(d2(s).sqrt(), r, frame.speed[i as usize], drift);
+            // Its weight is added below, unless every candidate is sent (then every
+            // priority is reset, and the weights would change nothing).
             cands.push(Candidate { rank: t.rank, id, priority: t.priority, index: i, track: tracks.len() as u32 });
             tracks.push((id, t));
         }
@@ -479,62 +479,79 @@ impl Interest {
             cost(&batch, &mut all);
         }
         let counted = all.len() == cands.len();
-        let mut cost_of = |group: &[Candidate], costs: &mut Vec<usize>| {
-            costs.clear();
-            if counted {
-                costs.extend(group.iter().map(|c| all[c.track as usize]));
-            } else {
-                batch.clear();
-                batch.extend(group.iter().map(|c| c.index));
-                cost(&batch, costs);
+        // Every candidate fits: all are sent, whatever their ages and priorities, so neither
+        // is worked out (the choice is the one the two rounds below make, tested).
+        let fits = counted && used + all.iter().map(|&b| b.min(full_bits)).sum::<usize>() <= bits;
+        if fits {
+            used += all.iter().map(|&b| b.min(full_bits)).sum::<usize>();
+            out.extend(cands.iter().map(|c| c.index as usize));
+            sent.extend(cands.iter().map(|c| (c.track, c.index)));
+            self.by_priority_last = cands.len() - m;
+        } else {
+            // Each candidate's weight: its priority grows by it.
+            for c in cands.iter_mut() {
+                let (t, s) = (&mut self.tracks[c.track as usize].1, &frame.ships[c.index as usize]);
+                let drift = t.sent.as_ref().map_or(0.0, |sent| drift(sent, s, frame.time_us));
+                t.priority += weight(d2(s).sqrt(), r, frame.speed[c.index as usize], drift);
+                c.priority = t.priority;
             }
-        };
-        // By age: the `m` oldest (at most `full_bits` each, so all of them fit).
-        if m > 0 && m < cands.len() {
-            cands.select_nth_unstable_by_key(m - 1, |c| (c.rank, c.id));
-        }
-        cost_of(&cands[..m], &mut costs);
-        for (c, &b) in cands[..m].iter().zip(&costs) {
-            used += b.min(full_bits);
-            out.push(c.index as usize);
-            sent.push((c.track, c.index));
-        }
-        // By priority: the rest of the budget, highest first. The candidates are ordered a
-        // slice at a time (each slice selected from what is left, then sorted), as many as
-        // were sent by priority last tick first, so the many that do not fit are never
-        // sorted; each slice's costs are counted in batches of `COST_BATCH`.
-        let rest = &mut cands[m..];
-        let room = bits.saturating_sub(used) / ENTRY_BITS_MIN + 1;
-        let by_priority = |a: &Candidate, b: &Candidate| b.priority.total_cmp(&a.priority).then(a.id.cmp(&b.id));
-        let top = room.min(rest.len());
-        let (mut lo, mut slice) = (0, self.by_priority_last + COST_BATCH);
-        let mut by_priority_sent = 0;
-        'slices: while lo < top {
-            let hi = (lo + slice).min(top);
-            let left = &mut rest[lo..];
-            if hi - lo < left.len() {
-                left.select_nth_unstable_by(hi - lo - 1, by_priority);
+            let mut cost_of = |group: &[Candidate], costs: &mut Vec<usize>| {
+                costs.clear();
+                if counted {
+                    costs.extend(group.iter().map(|c| all[c.track as usize]));
+                } else {
+                    batch.clear();
+                    batch.extend(group.iter().map(|c| c.index));
+                    cost(&batch, costs);
+                }
+            };
+            // By age: the `m` oldest (at most `full_bits` each, so all of them fit).
+            if m > 0 && m < cands.len() {
+                cands.select_nth_unstable_by_key(m - 1, |c| (c.rank, c.id));
             }
-            left[..hi - lo].sort_unstable_by(by_priority);
-            for group in rest[lo..hi].chunks(COST_BATCH) {
-                cost_of(group, &mut costs);
-                for (c, &b) in group.iter().zip(&costs) {
-                    if used + ENTRY_BITS_MIN > bits {
-                        break 'slices;
-                    }
-                    let b = b.min(full_bits);
-                    if used + b <= bits {
-                        used += b;
-                        out.push(c.index as usize);
-                        sent.push((c.track, c.index));
-                        by_priority_sent += 1;
+            cost_of(&cands[..m], &mut costs);
+            for (c, &b) in cands[..m].iter().zip(&costs) {
+                used += b.min(full_bits);
+                out.push(c.index as usize);
+                sent.push((c.track, c.index));
+            }
+            // By priority: the rest of the budget, highest first. The candidates are ordered a
+            // slice at a time (each slice selected from what is left, then sorted), as many as
+            // were sent by priority last tick first, so the many that do not fit are never
+            // sorted; each slice's costs are counted in batches of `COST_BATCH`.
+            let rest = &mut cands[m..];
+            let room = bits.saturating_sub(used) / ENTRY_BITS_MIN + 1;
+            let by_priority = |a: &Candidate, b: &Candidate| b.priority.total_cmp(&a.priority).then(a.id.cmp(&b.id));
+            let top = room.min(rest.len());
+            let (mut lo, mut slice) = (0, self.by_priority_last + COST_BATCH);
+            let mut by_priority_sent = 0;
+            'slices: while lo < top {
+                let hi = (lo + slice).min(top);
+                let left = &mut rest[lo..];
+                if hi - lo < left.len() {
+                    left.select_nth_unstable_by(hi - lo - 1, by_priority);
+                }
+                left[..hi - lo].sort_unstable_by(by_priority);
+                for group in rest[lo..hi].chunks(COST_BATCH) {
+                    cost_of(group, &mut costs);
+                    for (c, &b) in group.iter().zip(&costs) {
+                        if used + ENTRY_BITS_MIN > bits {
+                            break 'slices;
+                        }
+                        let b = b.min(full_bits);
+                        if used + b <= bits {
+                            used += b;
+                            out.push(c.index as usize);
+                            sent.push((c.track, c.index));
+                            by_priority_sent += 1;
+                        }
                     }
                 }
+                lo = hi;
+                slice *= 2;
             }
-            lo = hi;
-            slice *= 2;
+            self.by_priority_last = by_priority_sent;
         }
-        self.by_priority_last = by_priority_sent;
         self.all_costs = all;
         self.costs = costs;
         self.batch = batch;
@@ -736,7 +753,7 @@ mod tests {
         let cost = |i: u32| 9 + (ships[i as usize].id as usize * 37) % 100;
         let mut interests = [Interest::default(), Interest::default(), Interest::default()];
         for k in 1..=24i64 {
-            // Budgets that send almost all (40,000 bits), a third, or a handful of the view.
+            // Budgets that send all (40,000 bits), a third, or a handful of the view.
             let bits = [40_000, 6_000, 900][(k % 3) as usize];
             let frame = Frame::new(k, k as u64, k * 100_000, &ships, 2_000.0);
             let mut outs = Vec::new();
@@ -744,7 +761,7 @@ mod tests {
                 let (last, m) = (interest.by_priority_last, round_robin_ships(bits, 120));
                 let mut calls: Vec<Vec<u32>> = Vec::new();
                 let count_all = [Some(true), Some(false), None][n];
-                let out =
+                let mut out =
                     interest.choose_counting(&frame, Some(20), [0.0; 2], 1_200.0, bits, 120, count_all, |is, out| {
                         calls.push(is.to_vec());
                         out.extend(is.iter().map(|&i| cost(i)));
@@ -768,6 +785,10 @@ mod tests {
                 } else {
                     assert!(calls.iter().skip(1).all(|c| c.len() <= COST_BATCH.max(m)), "tick {k}");
                 }
+                // Its own first; the order of the rest is the rounds' (by age, then priority)
+                // or, when every candidate fits, id order: the snapshot lists them by id.
+                assert_eq!(out.first().map(|&i| ships[i].id), Some(20), "tick {k}, interest {n}");
+                interest.order_by_id(&frame, &mut out);
                 outs.push((out, in_view, interest.staleness_max_ticks));
             }
             assert_eq!(outs[0], outs[1], "tick {k}: all at once against batches");
@@ -775,6 +796,9 @@ mod tests {
             // Its own and at most every ship in view.
             let (sent, in_view) = (outs[0].0.len(), outs[0].1);
             assert!(sent > 3 && sent <= in_view + 1, "tick {k}: {sent} of {in_view}");
+            // The largest budget sends the whole view (all at once, every candidate fits, and
+            // the rounds are skipped), the others part of it.
+            assert_eq!(sent == in_view + 1, bits == 40_000, "tick {k}: {sent} of {in_view}");
             assert!(round_robin_ships(bits, 120) < in_view, "tick {k}: the by-age batch alone is the view");
         }
     }
