@@ -4,7 +4,9 @@
 //! session does, so that deltas against acked baselines are what the tick encodes.
 //! `fleet_tick/200_clients_acking` times the tick alone (100 ms of world time), with decoding
 //! and acking between ticks, untimed; `fleet_tick/200_clients_decoding` times the other side,
-//! the 200 clients' decodes of one tick's snapshots (what a swarm of 200 does each tick).
+//! the 200 clients' decodes of one tick's snapshots (what a swarm of 200 does each tick),
+//! and `fleet_tick/200_clients_acks_taken` the core's taking of their 200 acks (the
+//! server's work between ticks: each ack gives baselines for up to 33 ticks).
 
 mod common;
 
@@ -42,9 +44,9 @@ impl Rig {
     }
 
     /// Every client decodes its snapshots and acks them with an input; the time of the
-    /// decodes.
-    fn ack(&mut self) -> Duration {
-        let mut decoding = Duration::ZERO;
+    /// decodes, and of the core's taking the acks.
+    fn ack(&mut self) -> (Duration, Duration) {
+        let (mut decoding, mut taking) = (Duration::ZERO, Duration::ZERO);
         for o in std::mem::take(&mut self.outputs) {
             let Output::Datagram { client, bytes } = o else { continue };
             let t0 = Instant::now();
@@ -58,9 +60,11 @@ impl Rig {
             }
             *seq += 1;
             let message = ClientMessage::Input(Wire { seq: *seq, helm: 0.0, sail: 0.5, ack: rx.ack() });
+            let t0 = Instant::now();
             self.core.handle(self.now, Input::Datagram { client, message, received: self.now });
+            taking += t0.elapsed();
         }
-        decoding
+        (decoding, taking)
     }
 }
 
@@ -89,7 +93,17 @@ fn snapshots(c: &mut Criterion) {
             let mut took = Duration::ZERO;
             for _ in 0..iters {
                 rig.tick();
-                took += rig.ack();
+                took += rig.ack().0;
+            }
+            took
+        })
+    });
+    g.bench_function("200_clients_acks_taken", |b| {
+        b.iter_custom(|iters| {
+            let mut took = Duration::ZERO;
+            for _ in 0..iters {
+                rig.tick();
+                took += rig.ack().1;
             }
             took
         })

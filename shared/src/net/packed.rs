@@ -348,6 +348,10 @@ static SENDERS: AtomicU64 = AtomicU64::new(0);
 pub struct Sender {
     /// What was sent at each recent tick, oldest first: (tick, time, ships).
     history: VecDeque<Sent>,
+    /// Whether each encode so far was of a newer tick than the one before (a server's
+    /// are): the history is then in increasing tick order, and when it holds consecutive
+    /// ticks an ack finds each at its offset from the oldest.
+    history_ordered: bool,
     /// Each ship's baseline and last tick sent, by id (the budget, the encoder and the acks
     /// walk it in id order: see [`IdTable`]).
     held: IdTable<Held>,
@@ -366,6 +370,7 @@ impl Default for Sender {
     fn default() -> Self {
         Sender {
             history: VecDeque::new(),
+            history_ordered: true,
             held: IdTable::default(),
             new_held: Vec::new(),
             forgotten: IdMap::default(),
@@ -482,7 +487,15 @@ impl Sender {
             }
         }
         self.held.insert_sorted(&mut self.new_held);
-        let ships = kept.iter().map(|&(id, code, _)| (id, code)).collect();
+        // The oldest tick's list, once it leaves the history, holds this one's (a sender
+        // would otherwise allocate one a tick, and free one).
+        let mut ships = match self.history.len() as u64 >= HISTORY_TICKS {
+            true => self.history.pop_front().map(|h| h.ships).unwrap_or_default(),
+            false => Vec::new(),
+        };
+        ships.clear();
+        ships.extend(kept.iter().map(|&(id, code, _)| (id, code)));
+        self.history_ordered &= self.history.back().is_none_or(|h| h.tick < tick);
         self.history.push_back(Sent { tick, time_us, ships, acked: false });
         while self.history.len() as u64 > HISTORY_TICKS {
             self.history.pop_front();
@@ -601,11 +614,21 @@ impl Sender {
     pub fn ack(&mut self, ack: Ack) {
         let ticks = std::iter::once(ack.newest)
             .chain((0..32).filter(|i| ack.mask & (1 << i) != 0).filter_map(|i| ack.newest.checked_sub(1 + i)));
+        // In increasing tick order (each encode of a newer tick, as a server's are) and
+        // consecutive (a snapshot every tick), the history holds tick `t` at `t - oldest`:
+        // one read, where a bisection reads six entries, none of them likely in the cache.
+        let ends = self.history.front().zip(self.history.back()).filter(|_| self.history_ordered);
+        let consecutive = ends.filter(|(f, b)| b.tick - f.tick + 1 == self.history.len() as u64).map(|(f, _)| f.tick);
         for t in ticks {
-            // The history is in increasing tick order when each encode is of a newer tick,
-            // as a server's are; a search that misses looks through it all.
-            let found = self.history.binary_search_by_key(&t, |h| h.tick).ok();
-            let found = found.or_else(|| self.history.iter().position(|h| h.tick == t));
+            let found = match consecutive {
+                Some(oldest) => t.checked_sub(oldest).map(|i| i as usize).filter(|&i| i < self.history.len()),
+                // In order, by bisection; else (or on a miss) by a search through it all.
+                None => self
+                    .history
+                    .binary_search_by_key(&t, |h| h.tick)
+                    .ok()
+                    .or_else(|| self.history.iter().position(|h| h.tick == t)),
+            };
             let Some(sent) = found.and_then(|i| self.history.get_mut(i)) else {
                 self.counts.acks_unknown += 1;
                 continue;
@@ -1191,6 +1214,54 @@ mod tests {
             assert_eq!(tx.counts.acks, 3, "{order:?}: {:?}", tx.counts);
             let delta = tx.cost_bits(13, 1_300_000, 4, &code, &m);
             assert!(delta < full, "{order:?}: {delta} bits against {full} with no baseline");
+        }
+    }
+
+    /// An ack takes each tick it names that the history holds once, and counts every other
+    /// it names as unknown: with a snapshot every tick (each found at its offset from the
+    /// oldest), every third tick (found by bisection), and after an encode out of order (by
+    /// a search), against a model of the history kept apart from the sender.
+    #[test]
+    fn an_ack_takes_each_tick_of_the_history_once_and_no_other() {
+        let m = model();
+        let code = SailCode { x: 1_000, y: -2_000, heading: 7, speed: 300, helm: 0, sail: 128 };
+        let mut x = 0x9e37_79b9_7f4a_7c15u64;
+        for (gap, disorder) in [(1u64, false), (3, false), (1, true)] {
+            let mut tx = Sender::new();
+            let mut sent: Vec<u64> = (1..=200).filter(|t| t % gap == 0).collect();
+            if disorder {
+                sent.swap(10, 11);
+            }
+            for &t in &sent {
+                tx.encode(t, t as i64 * 100_000, &[(4, code)], &m);
+            }
+            let held: Vec<u64> = sent[sent.len() - HISTORY_TICKS as usize..].to_vec();
+            let (mut taken, mut unknown) = (std::collections::BTreeSet::new(), 0u64);
+            for newest in (100..=215).step_by(3) {
+                x ^= x << 13;
+                x ^= x >> 7;
+                x ^= x << 17;
+                let mask = x as u32;
+                tx.ack(Ack { newest, mask });
+                let named = std::iter::once(newest)
+                    .chain((0..32).filter(|i| mask & (1 << i) != 0).filter_map(|i| newest.checked_sub(1 + i)));
+                for t in named {
+                    if held.contains(&t) {
+                        taken.insert(t);
+                    } else {
+                        unknown += 1;
+                    }
+                }
+                assert_eq!(
+                    (tx.counts.acks, tx.counts.acks_unknown),
+                    (taken.len() as u64, unknown),
+                    "gap {gap}, disorder {disorder}, ack of {newest}"
+                );
+                // The baseline is the newest tick taken, at that tick's time.
+                let base = tx.held.get(4).and_then(|h| h.base).map(|b| (b.tick, b.time_us));
+                assert_eq!(base, taken.last().map(|&t| (t, t as i64 * 100_000)), "gap {gap}, ack of {newest}");
+            }
+            assert!(taken.len() > 40, "gap {gap}: {} ticks taken", taken.len());
         }
     }
 
