@@ -6,7 +6,7 @@
 //!
 //! A connection identifies its ship; nothing in a payload can.
 
-use std::collections::{BTreeMap, VecDeque};
+use std::collections::{BTreeMap, BTreeSet, VecDeque};
 use std::net::{IpAddr, SocketAddr};
 
 use swell_shared::buoyancy::ShipInput;
@@ -138,6 +138,10 @@ pub(super) struct Clients {
     pub players: u32,
     pub limits: Limits,
     pub log: LogGate,
+    /// Sessions that may have a deadline: every one awaiting its Hello or with its stream
+    /// blocked is here (put in where either begins); one with neither stays until the next
+    /// [`Clients::expire`] takes it out.
+    timed: BTreeSet<ClientId>,
 }
 
 impl Clients {
@@ -153,6 +157,7 @@ impl Clients {
             players: 0,
             limits,
             log: LogGate::default(),
+            timed: BTreeSet::new(),
         }
     }
 
@@ -215,7 +220,10 @@ impl Clients {
             }
             self.next_client = self.next_client.max(client.0);
         }
-        self.sessions.entry(client).or_insert_with(|| Session::new(remote, max_datagram, now));
+        if let std::collections::btree_map::Entry::Vacant(v) = self.sessions.entry(client) {
+            v.insert(Session::new(remote, max_datagram, now));
+            self.timed.insert(client); // it awaits its Hello
+        }
         None
     }
 
@@ -326,6 +334,7 @@ impl Clients {
             return Some(Output::Close { client, reason: "its stream queue overflowed".into() });
         }
         s.blocked_since.get_or_insert(now);
+        self.timed.insert(client);
         None
     }
 
@@ -355,30 +364,40 @@ impl Clients {
         s.state = State::Done;
     }
 
-    /// The earliest deadline: a Hello due, or a stalled stream's patience.
+    /// The earliest deadline: a Hello due, or a stalled stream's patience. Asked after every
+    /// few messages the driver takes: it reads the sessions of [`Clients::timed`] (a few),
+    /// not every session.
     pub fn next_deadline(&self) -> Option<WorldTime> {
+        let next = self.timed.iter().filter_map(|c| self.sessions.get(c)).filter_map(|s| self.deadline_of(s)).min();
+        debug_assert_eq!(
+            next,
+            self.sessions.values().filter_map(|s| self.deadline_of(s)).min(),
+            "a deadline not timed"
+        );
+        next
+    }
+
+    /// Session `s`'s earliest deadline, if it has one.
+    fn deadline_of(&self, s: &Session) -> Option<WorldTime> {
+        if s.state == State::Done {
+            return None;
+        }
+        let hello = match s.state {
+            State::AwaitingHello { deadline } => Some(deadline),
+            _ => None,
+        };
         let stall = self.limits.stall_us;
-        self.sessions
-            .values()
-            .filter(|s| s.state != State::Done)
-            .flat_map(|s| {
-                let hello = match s.state {
-                    State::AwaitingHello { deadline } => Some(deadline),
-                    _ => None,
-                };
-                let stalled = s.blocked_since.map(|b| WorldTime::from_micros(b.as_micros().saturating_add(stall)));
-                [hello, stalled]
-            })
-            .flatten()
-            .min()
+        let stalled = s.blocked_since.map(|b| WorldTime::from_micros(b.as_micros().saturating_add(stall)));
+        hello.into_iter().chain(stalled).min()
     }
 
     /// Closes connections that did not say Hello in time, or leave their stream unread.
     pub fn expire(&mut self, now: WorldTime) -> Vec<Output> {
         let stall = self.limits.stall_us;
         let due: Vec<(ClientId, &'static str)> = self
-            .sessions
+            .timed
             .iter()
+            .filter_map(|c| self.sessions.get(c).map(|s| (c, s)))
             .filter(|(_, s)| s.state != State::Done)
             .filter_map(|(c, s)| {
                 if matches!(s.state, State::AwaitingHello { deadline } if deadline <= now) {
@@ -390,7 +409,8 @@ impl Clients {
                 }
             })
             .collect();
-        due.into_iter()
+        let out = due
+            .into_iter()
             .map(|(client, reason)| {
                 if let Some(held) = self.log.allow("expired", now) {
                     warn!(%client, reason, held_back = held, "connection closed");
@@ -398,7 +418,15 @@ impl Clients {
                 self.end(client);
                 Output::Close { client, reason: reason.into() }
             })
-            .collect()
+            .collect();
+        // Those with no deadline now (welcomed, drained, ended or gone) leave the set.
+        let sessions = &self.sessions;
+        self.timed.retain(|c| {
+            sessions.get(c).is_some_and(|s| {
+                s.state != State::Done && (matches!(s.state, State::AwaitingHello { .. }) || s.blocked_since.is_some())
+            })
+        });
+        out
     }
 
     /// The shutdown event for every welcomed client.
