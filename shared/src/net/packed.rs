@@ -1217,6 +1217,67 @@ mod tests {
         }
     }
 
+    /// The receiver's limits, each at its edge: a snapshot exactly [`HISTORY_TICKS`] behind
+    /// the newest decodes and one more is stale; a count of [`MAX_PACKED_SHIPS`] passes the
+    /// count's check (its bits then run out) and one more does not; a position exactly at
+    /// the coded range's end decodes, whole or as a delta, and one step past it, on either
+    /// axis alone, does not.
+    #[test]
+    fn the_receivers_limits_hold_at_their_edges() {
+        let m = model();
+        let code = SailCode { x: 1_000, y: -2_000, heading: 7, speed: 300, helm: 0, sail: 128 };
+        let whole = |tick: u64| Sender::new().encode(tick, tick as i64 * 100_000, &[(4, code)], &m);
+        let mut rx = Receiver::new();
+        rx.decode(100, 10_000_000, &whole(100), &m).unwrap();
+        assert_eq!(rx.decode(35, 3_500_000, &whole(35), &m), Err(PackedError::Stale(35)));
+        assert!(rx.decode(36, 3_600_000, &whole(36), &m).is_ok(), "64 ticks behind is within the history");
+
+        let count = |n: u64| {
+            let mut w = BitWriter::new();
+            w.gamma(n);
+            Receiver::new().decode(1, 100_000, &w.finish(), &m)
+        };
+        assert!(matches!(count(MAX_PACKED_SHIPS), Err(PackedError::Bits(_))), "{:?}", count(MAX_PACKED_SHIPS));
+        assert_eq!(count(MAX_PACKED_SHIPS + 1), Err(PackedError::TooMany(MAX_PACKED_SHIPS + 1)));
+
+        let max_q = (MAX_POSITION_M * POS_PER_M) as i64;
+        let full = |x: i64, y: i64| {
+            let mut w = BitWriter::new();
+            w.gamma(1);
+            w.gamma(4);
+            write_full(&mut w, &SailCode { x, y, ..code });
+            w.finish()
+        };
+        for (x, y, ok) in [(max_q, -max_q, true), (max_q + 1, 0, false), (0, -max_q - 1, false)] {
+            let got = Receiver::new().decode(1, 100_000, &full(x, y), &m);
+            assert_eq!(got.is_ok(), ok, "whole state at ({x}, {y}): {got:?}");
+            if !ok {
+                assert_eq!(got, Err(PackedError::Position { id: 4 }));
+            }
+        }
+        // A delta against a state near the end, its residual taking it to the end or past.
+        let near = SailCode { x: max_q - 40, y: -(max_q - 40), ..code };
+        let p = near.predict(0.1, &m);
+        let delta = |x: i64, y: i64| {
+            let mut w = BitWriter::new();
+            w.gamma(1);
+            w.gamma(4);
+            let base = Base { tick: 1, time_us: 100_000, code: near };
+            delta(&base, 4, &mut w, 2, 200_000, &SailCode { x, y, ..p }, &m, &OwnPredictions);
+            w.finish()
+        };
+        for (x, y, ok) in [(max_q, -max_q, true), (max_q + 1, p.y, false), (p.x, -max_q - 1, false)] {
+            let mut rx = Receiver::new();
+            rx.decode(1, 100_000, &full(near.x, near.y), &m).unwrap();
+            let got = rx.decode(2, 200_000, &delta(x, y), &m);
+            assert_eq!(
+                got.map(|v| v[0].1.x),
+                if ok { Ok(x) } else { Err(PackedError::Position { id: 4 }) },
+                "delta to ({x}, {y})"
+            );
+        }
+    }
+
     /// An ack takes each tick it names that the history holds once, and counts every other
     /// it names as unknown: with a snapshot every tick (each found at its offset from the
     /// oldest), every third tick (found by bisection), and after an encode out of order (by
