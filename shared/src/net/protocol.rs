@@ -28,8 +28,9 @@ use serde::{Deserialize, Serialize};
 /// [`crate::WorldParams`] (6: each mode's energy integrated over its lattice cell, and
 /// `bands.peak_cells`; 7: `ShipRemoved` names the tick it follows).
 pub const PROTOCOL_VERSION: u32 = 7;
-/// QUIC ALPN identifier.
-pub const ALPN: &[u8] = b"swell/6";
+/// QUIC ALPN identifier: `swell/` and [`PROTOCOL_VERSION`], so that peers of different
+/// versions fail the handshake (tested to match).
+pub const ALPN: &[u8] = b"swell/7";
 
 /// First message from a client on the reliable stream.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

@@ -333,3 +333,10 @@ fn every_limit_admits_its_documented_value_and_refuses_the_next() {
     edge(boom(0, [0.0; 2], 1.0, 0.0), boom(0, [0.0; 2], 1.0, -f32::from_bits(1)), "Explosion.energy_j");
     edge(boom(0, [0.0; 2], 1.0, most), boom(0, [0.0; 2], 1.0, 1e20), "Explosion.energy_j");
 }
+
+/// The ALPN names the protocol version (protocol 7 first shipped with `swell/6`: a peer of
+/// version 6 passed the handshake and was refused only at its Hello).
+#[test]
+fn the_alpn_names_the_protocol_version() {
+    assert_eq!(ALPN, format!("swell/{PROTOCOL_VERSION}").as_bytes());
+}
