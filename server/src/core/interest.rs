@@ -235,6 +235,20 @@ pub struct Interest {
     all_costs: Vec<usize>,
     /// Ships sent by priority at the last choice.
     by_priority_last: usize,
+    /// What [`Interest::view`] found, for the choice's second half.
+    viewed: Viewed,
+    /// Whether the last choice sent the whole view (its own ship too).
+    pub sent_whole: bool,
+}
+
+/// The view of [`Interest::view`]: its tick's index, its own ship's place in the frame, its
+/// centre and radius (its ships are the candidates kept in [`Interest::scratch`]).
+#[derive(Debug, Default, Clone, Copy)]
+struct Viewed {
+    k: i64,
+    own_index: Option<usize>,
+    centre: [f64; 2],
+    r: f64,
 }
 
 /// Candidates whose costs are counted together: their lookups, each likely a cache miss (a
@@ -402,8 +416,16 @@ impl Interest {
         bits: usize,
         full_bits: usize,
         count_all: Option<bool>,
-        mut cost: impl FnMut(&[u32], &mut Vec<usize>),
+        cost: impl FnMut(&[u32], &mut Vec<usize>),
     ) -> Vec<usize> {
+        self.view(frame, own, fallback, r);
+        self.choose_viewed(frame, bits, full_bits, count_all, cost)
+    }
+
+    /// A choice's first half: the ships in view of a client whose ship is `own` (centred on
+    /// it, or on `fallback` when the frame does not hold it; radius `r`), its own excluded,
+    /// with their tracks, kept for [`Self::choose_in_view`] or [`Self::send_whole_view`].
+    pub fn view(&mut self, frame: &Frame, own: Option<u32>, fallback: [f64; 2], r: f64) {
         let k = frame.k;
         let own_index = own.and_then(|id| frame.index_of(id));
         let centre = own_index.map_or(fallback, |i| [frame.ships[i].position[0], frame.ships[i].position[1]]);
@@ -449,7 +471,65 @@ impl Interest {
         self.spare = std::mem::replace(&mut self.tracks, tracks);
         self.marks = marks;
         self.in_view = cands.len();
+        self.scratch = cands;
+        self.viewed = Viewed { k, own_index, centre, r };
+    }
 
+    /// The whole view of [`Self::view`], its own ship (if in the frame) among the others, as
+    /// indices into `frame.ships` in increasing id order (as a packed snapshot lists them),
+    /// into `out`.
+    pub fn whole_view(&self, frame: &Frame, out: &mut Vec<usize>) {
+        out.clear();
+        let own = self.viewed.own_index.map(|i| (frame.ships[i].id, i));
+        let mut own = own.into_iter().peekable();
+        for c in &self.scratch {
+            if let Some((_, i)) = own.next_if(|&(id, _)| id < c.id) {
+                out.push(i);
+            }
+            out.push(c.index as usize);
+        }
+        out.extend(own.map(|(_, i)| i));
+    }
+
+    /// Records that every ship of [`Self::view`] was sent (the whole view fit the budget of
+    /// `bits` with ships of at most `full_bits`): what [`Self::choose_in_view`] records when
+    /// it sends them all.
+    pub fn send_whole_view(&mut self, frame: &Frame, bits: usize, full_bits: usize) {
+        let cands = std::mem::take(&mut self.scratch);
+        let m = round_robin_ships(bits, full_bits).min(cands.len());
+        self.by_priority_last = cands.len() - m;
+        let mut sent = std::mem::take(&mut self.sent);
+        sent.clear();
+        sent.extend(cands.iter().map(|c| (c.track, c.index)));
+        self.record_sent(frame, &sent);
+        self.sent = sent;
+        self.scratch = cands;
+        self.sent_whole = true;
+    }
+
+    /// The second half of [`Self::choose`], after [`Self::view`].
+    pub fn choose_in_view(
+        &mut self,
+        frame: &Frame,
+        bits: usize,
+        full_bits: usize,
+        cost: impl FnMut(&[u32], &mut Vec<usize>),
+    ) -> Vec<usize> {
+        self.choose_viewed(frame, bits, full_bits, None, cost)
+    }
+
+    /// [`Self::choose_in_view`], counting as [`Self::choose_counting`] says.
+    fn choose_viewed(
+        &mut self,
+        frame: &Frame,
+        bits: usize,
+        full_bits: usize,
+        count_all: Option<bool>,
+        mut cost: impl FnMut(&[u32], &mut Vec<usize>),
+    ) -> Vec<usize> {
+        let Viewed { own_index, centre, r, .. } = self.viewed;
+        let mut cands = std::mem::take(&mut self.scratch);
+        let d2 = |s: &ShipState| (s.position[0] - centre[0]).powi(2) + (s.position[1] - centre[1]).powi(2);
         let mut out: Vec<usize> = Vec::new();
         let mut sent = std::mem::take(&mut self.sent);
         sent.clear();
@@ -556,7 +636,17 @@ impl Interest {
         self.costs = costs;
         self.batch = batch;
         debug_assert!(used <= bits.max(full_bits));
-        for &(at, i) in &sent {
+        self.record_sent(frame, &sent);
+        self.sent_whole = out.len() == cands.len() + usize::from(own_index.is_some());
+        self.sent = sent;
+        self.scratch = cands;
+        out
+    }
+
+    /// The tracks of the ships `sent` (track, frame index) as sent this tick.
+    fn record_sent(&mut self, frame: &Frame, sent: &[(u32, u32)]) {
+        let k = self.viewed.k;
+        for &(at, i) in sent {
             let t = &mut self.tracks[at as usize].1;
             let s = &frame.ships[i as usize];
             if t.rank % 2 == 0 {
@@ -564,9 +654,6 @@ impl Interest {
             }
             *t = Track { priority: 0.0, rank: 2 * k, seen: k, sent: Some(Sent::of(s, frame.time_us)) };
         }
-        self.sent = sent;
-        self.scratch = cands;
-        out
     }
 }
 
@@ -801,6 +888,50 @@ mod tests {
             assert_eq!(sent == in_view + 1, bits == 40_000, "tick {k}: {sent} of {in_view}");
             assert!(round_robin_ships(bits, 120) < in_view, "tick {k}: the by-age batch alone is the view");
         }
+    }
+
+    /// A view that fits whole, recorded as sent whole (`view`, `whole_view`,
+    /// `send_whole_view`, as phase 5 does when the encoder says it fits), is the choice
+    /// `choose` makes, and leaves the interest as `choose` does: over ticks whose budgets
+    /// fit the view, do not, and fit it again, with ships moving in and out of view, two
+    /// interests choose the same ships and agree on staleness at every tick.
+    #[test]
+    fn a_whole_view_recorded_as_sent_is_the_choice() {
+        let cost = |s: &ShipState| 9 + (s.id as usize * 37) % 100;
+        let (mut chosen, mut whole) = (Interest::default(), Interest::default());
+        let mut wholes = 0;
+        for k in 1..=40i64 {
+            let ships: Vec<ShipState> = (0..300u32)
+                .map(|i| {
+                    let drift = (k as f64) * 40.0 * f64::from(i % 3); // some sail out of view
+                    ship(i * 3 + 2, f64::from(i % 17) * 80.0 + drift, f64::from(i / 17) * 80.0)
+                })
+                .collect();
+            let bits = if (k / 5) % 2 == 0 { 40_000 } else { 4_000 };
+            let frame = Frame::new(k, k as u64, k * 100_000, &ships, 2_000.0);
+            let costs = |is: &[u32], out: &mut Vec<usize>| out.extend(is.iter().map(|&i| cost(&ships[i as usize])));
+            let mut a = chosen.choose(&frame, Some(20), [0.0; 2], 1_200.0, bits, 120, costs);
+            chosen.order_by_id(&frame, &mut a);
+            whole.view(&frame, Some(20), [0.0; 2], 1_200.0);
+            let mut b = Vec::new();
+            whole.whole_view(&frame, &mut b);
+            let fits = b.iter().map(|&i| cost(&ships[i]).min(120)).sum::<usize>() <= bits;
+            if whole.sent_whole && fits {
+                whole.send_whole_view(&frame, bits, 120);
+                wholes += 1;
+            } else {
+                b = whole.choose_in_view(&frame, bits, 120, costs);
+                whole.order_by_id(&frame, &mut b);
+            }
+            assert!(b.windows(2).all(|w| ships[w[0]].id < ships[w[1]].id), "tick {k}: not in id order");
+            assert_eq!(a, b, "tick {k}");
+            assert_eq!(
+                (chosen.in_view, chosen.staleness_max_ticks, chosen.by_priority_last, chosen.sent_whole),
+                (whole.in_view, whole.staleness_max_ticks, whole.by_priority_last, whole.sent_whole),
+                "tick {k}"
+            );
+        }
+        assert!(wholes >= 10, "{wholes} ticks sent whole");
     }
 
     /// Every choice fits its budget, sends its own ship first, and at least `m` by age.

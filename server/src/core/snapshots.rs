@@ -137,23 +137,44 @@ impl Server {
         let one = |plans: &mut Vec<Planned>, (client, s): &mut (&ClientId, &mut Session)| {
             let bits = ship_bits_budget(r.tick_budget(tick_us, s.max_datagram));
             let own = s.ship();
-            let (interest, sender) = (&mut s.interest, &s.packed);
-            if plans.len() < frame.ships.len() {
-                plans.resize(frame.ships.len(), Planned::default());
-            }
-            let cost = |ships: &[u32], out: &mut Vec<usize>| {
-                let mut at = ships.iter();
-                let ships = ships.iter().map(|&i| (frame.ships[i as usize].id, &codes[i as usize]));
-                sender.plan_many(tick, time_us, ships, &model, &shared, |p| {
-                    if let Some(&i) = at.next() {
-                        plans[i as usize] = p;
-                    }
-                    out.push(p.bits());
-                });
-            };
             // A client whose ship is not in this tick's frame sees around the origin.
-            let mut chosen = interest.choose(&frame, own, [0.0; 2], r.view_radius_m, bits, full_bits, cost);
-            interest.order_by_id(&frame, &mut chosen);
+            s.interest.view(&frame, own, [0.0; 2], r.view_radius_m);
+            // A client whose whole view fit last tick likely fits again: then each ship is
+            // counted and written in one walk through its baselines, and the choice only
+            // records that all went (the same bytes as a choice that sent all of them).
+            let mut chosen = Vec::new();
+            let mut whole = None;
+            if s.interest.sent_whole {
+                s.interest.whole_view(&frame, &mut chosen);
+                let ships = chosen.iter().map(|&i| (frame.ships[i].id, codes[i]));
+                whole = s.packed.encode_within(tick, time_us, ships, bits, full_bits, &model, &shared);
+            }
+            let bytes = match whole {
+                Some(bytes) => {
+                    s.interest.send_whole_view(&frame, bits, full_bits);
+                    bytes
+                }
+                None => {
+                    let (interest, sender) = (&mut s.interest, &s.packed);
+                    if plans.len() < frame.ships.len() {
+                        plans.resize(frame.ships.len(), Planned::default());
+                    }
+                    let cost = |ships: &[u32], out: &mut Vec<usize>| {
+                        let mut at = ships.iter();
+                        let ships = ships.iter().map(|&i| (frame.ships[i as usize].id, &codes[i as usize]));
+                        sender.plan_many(tick, time_us, ships, &model, &shared, |p| {
+                            if let Some(&i) = at.next() {
+                                plans[i as usize] = p;
+                            }
+                            out.push(p.bits());
+                        });
+                    };
+                    chosen = interest.choose_in_view(&frame, bits, full_bits, cost);
+                    interest.order_by_id(&frame, &mut chosen);
+                    let entries = chosen.iter().map(|&i| &plans[i]);
+                    s.packed.encode_planned(tick, time_us, entries, &model, &shared)
+                }
+            };
             // The classes of ships it sees for the first time go first, on the stream (the
             // ships in id order: one walk through the set told).
             let mut fresh: Vec<u32> = Vec::new();
@@ -166,8 +187,6 @@ impl Server {
                 .map(|&i| ShipClassOf { id: frame.ships[i].id, class: classes[i].to_string() })
                 .collect();
             let probe = own.and_then(|id| frame.index_of(id)).map(|i| probes[i]);
-            let entries = chosen.iter().map(|&i| &plans[i]);
-            let bytes = s.packed.encode_planned(tick, time_us, entries, &model, &shared);
             let message =
                 ServerMessage::Snapshot(PackedSnapshot { tick, server_time_us: time_us, wind, probe, ships: bytes });
             let datagram = match codec::encode(&message) {

@@ -357,6 +357,9 @@ pub struct Sender {
     held: IdTable<Held>,
     /// Scratch: ships new to `held`, added after a walk.
     new_held: Vec<(u32, Held)>,
+    /// Scratch: per entry an encode wrote, where its ship is in `held` (or would go) and
+    /// whether it went as a delta (exactly predicted or not) or whole.
+    written: Vec<(Result<usize, usize>, Option<bool>)>,
     /// Ships forgotten, each with the newest tick sent when it was: an ack of that tick or
     /// an older one, arriving late, gives it no baseline (the client forgot it too).
     forgotten: IdMap<u64>,
@@ -373,6 +376,7 @@ impl Default for Sender {
             history_ordered: true,
             held: IdTable::default(),
             new_held: Vec::new(),
+            written: Vec::new(),
             forgotten: IdMap::default(),
             counts: SenderCounts::default(),
             serial: SENDERS.fetch_add(1, Ordering::Relaxed),
@@ -431,6 +435,40 @@ impl Sender {
         model: &Model,
         shared: &dyn Predictions,
     ) -> Vec<u8> {
+        self.encode_counted(tick, time_us, entries, None, model, shared).unwrap_or_default()
+    }
+
+    /// [`Self::encode_shared`] of `ships` (in increasing id order; others are skipped) if
+    /// they fit: if the sum of each one's cost, as [`Self::cost_bits_shared`] counts it and
+    /// at most `full_bits`, is at most `bits`. Else `None`, and the sender is unchanged. A
+    /// server whose client's whole view fits its budget counts and writes each ship once.
+    #[allow(clippy::too_many_arguments)]
+    pub fn encode_within(
+        &mut self,
+        tick: u64,
+        time_us: i64,
+        ships: impl ExactSizeIterator<Item = (u32, SailCode)>,
+        bits: usize,
+        full_bits: usize,
+        model: &Model,
+        shared: &dyn Predictions,
+    ) -> Option<Vec<u8>> {
+        let entries = ships.map(|(id, code)| (id, code, None));
+        self.encode_counted(tick, time_us, entries, Some((bits, full_bits)), model, shared)
+    }
+
+    /// [`Self::encode_entries`], and with `budget` (bits, and the most a ship counts) only if
+    /// the ships' costs fit it: every entry is written before anything is recorded, so a
+    /// snapshot over the budget leaves the sender as it was.
+    fn encode_counted<'p>(
+        &mut self,
+        tick: u64,
+        time_us: i64,
+        entries: impl ExactSizeIterator<Item = (u32, SailCode, Option<&'p Planned>)>,
+        budget: Option<(usize, usize)>,
+        model: &Model,
+        shared: &dyn Predictions,
+    ) -> Option<Vec<u8>> {
         let mut kept = Vec::with_capacity(entries.len());
         let mut prev: Option<u32> = None;
         for (id, code, plan) in entries {
@@ -444,8 +482,12 @@ impl Sender {
         w.gamma(kept.len() as u64);
         let mut prev: Option<u32> = None;
         let mut scratch = BitWriter::new();
-        // The ids are increasing: one walk through the table.
+        // The ids are increasing: one walk through the table. What each entry was (where
+        // its ship is held, and whether it went as a delta, exactly) is recorded after.
         let mut from = 0;
+        let mut used = 0;
+        let mut written = std::mem::take(&mut self.written);
+        written.clear();
         for &(id, code, plan) in &kept {
             w.gamma(prev.map_or(u64::from(id), |p| u64::from(id - p - 1)));
             prev = Some(id);
@@ -471,21 +513,38 @@ impl Sender {
                     })
                 }),
             };
+            if delta_written.is_none() {
+                write_full(&mut w, &code);
+            }
+            if let Some((bits, full_bits)) = budget {
+                // What `plan_of` counts: the delta's bits if sent so, else the whole state's.
+                let body_bits = match (body, delta_written) {
+                    (Some(Body::Delta(chunk, _)), _) => chunk.len(),
+                    (None, Some(_)) => scratch.bit_len(),
+                    _ => full_body_bits(&code),
+                };
+                used += (gamma_bits(u64::from(id)) + body_bits).min(full_bits);
+                if used > bits {
+                    self.written = written;
+                    return None;
+                }
+            }
+            written.push((found, delta_written));
+        }
+        for (&(id, _, _), &(found, delta_written)) in kept.iter().zip(&written) {
             match delta_written {
                 Some(exact) => {
                     self.counts.delta += 1;
                     self.counts.exact += u64::from(exact);
                 }
-                None => {
-                    self.counts.full += 1;
-                    write_full(&mut w, &code);
-                }
+                None => self.counts.full += 1,
             }
             match found {
                 Ok(at) => self.held.value_mut(at).last_sent = Some(tick),
                 Err(_) => self.new_held.push((id, Held { base: None, last_sent: Some(tick) })),
             }
         }
+        self.written = written;
         self.held.insert_sorted(&mut self.new_held);
         // The oldest tick's list, once it leaves the history, holds this one's (a sender
         // would otherwise allocate one a tick, and free one).
@@ -504,7 +563,7 @@ impl Sender {
             let oldest = self.history.front().map_or(0, |h| h.tick);
             self.forgotten.retain(|_, &mut newest| newest >= oldest);
         }
-        w.finish()
+        Some(w.finish())
     }
 
     /// The most bits ship `id` in state `code` adds to this client's snapshot of `tick`: its
@@ -1215,6 +1274,49 @@ mod tests {
             let delta = tx.cost_bits(13, 1_300_000, 4, &code, &m);
             assert!(delta < full, "{order:?}: {delta} bits against {full} with no baseline");
         }
+    }
+
+    /// `encode_within` writes what `encode_shared` writes whenever the ships' costs (each as
+    /// `cost_bits_shared` counts it, capped) fit the budget, exactly at it too, and below it
+    /// writes nothing and changes nothing: two senders fed alike, one through each, send
+    /// the same bytes tick after tick, with acks and ships sent whole, by delta and by
+    /// overlong delta.
+    #[test]
+    fn encoding_within_a_budget_is_encoding_or_nothing() {
+        let m = model();
+        let mut fleet = Fleet::new(60);
+        let (mut a, mut b) = (Sender::new(), Sender::new());
+        let mut rx = Receiver::new();
+        let (mut refused, mut fitted) = (0, 0);
+        for tick in 1..=40u64 {
+            let t_us = tick as i64 * 100_000;
+            let mut ships = fleet.step(&m);
+            if tick % 7 == 0 {
+                ships[5].1.x += 900_000; // far off its prediction: a long delta
+            }
+            let full = full_bits_max(ships.iter().map(|s| s.0).max().unwrap(), 20_000.0);
+            let costs: usize = ships.iter().map(|(id, c)| a.cost_bits(tick, t_us, *id, c, &m).min(full)).sum();
+            // Under the sum, at it, or well over it, in turn.
+            let bits = [costs - 1, costs, costs + 500][(tick % 3) as usize];
+            let within = a.encode_within(tick, t_us, ships.iter().copied(), bits, full, &m, &OwnPredictions);
+            if bits < costs {
+                assert_eq!(within, None, "tick {tick}: {bits} bits for {costs}");
+                refused += 1;
+                // Nothing changed: the same bytes as the other sender's next.
+                continue;
+            }
+            let bytes = b.encode(tick, t_us, &ships, &m);
+            assert_eq!(within.as_ref(), Some(&bytes), "tick {tick}");
+            assert_eq!(a.counts, b.counts, "tick {tick}");
+            fitted += 1;
+            rx.decode(tick, t_us, &bytes, &m).unwrap();
+            if let Some(ack) = rx.ack().filter(|_| tick % 2 == 0) {
+                a.ack(ack);
+                b.ack(ack);
+            }
+        }
+        assert!(refused >= 10 && fitted >= 20, "{refused} refused, {fitted} fitted");
+        assert!(a.counts.delta > 100 && a.counts.full >= 60 && a.counts.exact > 0, "{:?}", a.counts);
     }
 
     /// The receiver's limits, each at its edge: a snapshot exactly [`HISTORY_TICKS`] behind
