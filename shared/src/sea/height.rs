@@ -461,6 +461,31 @@ mod tests {
         assert!(within > 40 && outside > 200, "{within} fixed-point answers within 1 mm, {outside} within 4 cm");
     }
 
+    /// The step, branch by branch: Newton's exactly where `det(I + J) > 1e-3`; Newton's
+    /// direction cut to 64 residuals where `0 < det <= 1e-3` and the step is longer (uncut
+    /// where it is not); the fixed point's `-F` where `det <= 0`, exactly zero included.
+    #[test]
+    fn the_newton_step_by_determinant() {
+        let f = [0.5, -0.25];
+        let norm = |v: [f64; 2]| v[0].hypot(v[1]);
+        // J = [[-0.5, 0.25], [0.125, -0.75]]: I + J = [[0.5, 0.25], [0.125, 0.25]], det 3/32.
+        let s = newton_step([-0.5, 0.25, 0.125, -0.75], f);
+        let back = [0.5 * s[0] + 0.25 * s[1], 0.125 * s[0] + 0.25 * s[1]];
+        assert!((back[0] + f[0]).abs() < 1e-15 && (back[1] + f[1]).abs() < 1e-15, "{s:?}");
+        // I + J = diag(2^-12, 1): det 2^-12, Newton's step 4096 F_x long along x, cut.
+        let tiny = 1.0 / 4096.0;
+        let s = newton_step([tiny - 1.0, 0.0, 0.0, 0.0], f);
+        assert!((norm(s) - 64.0 * norm(f)).abs() < 1e-12, "{s:?}");
+        assert!(s[0] < 0.0 && s[1] > 0.0 && s[0].abs() > 100.0 * s[1].abs(), "not Newton's direction: {s:?}");
+        // The same determinant, a residual almost all along y: Newton's step is short, uncut.
+        let g = [1e-6, -0.25];
+        let s = newton_step([tiny - 1.0, 0.0, 0.0, 0.0], g);
+        assert_eq!(s, [-1e-6 * 4096.0, 0.25]);
+        // det exactly 0 (I + J = diag(0, 1)) and negative: the fixed point's step.
+        assert_eq!(newton_step([-1.0, 0.0, 0.0, 0.0], f), [-0.5, 0.25]);
+        assert_eq!(newton_step([-1.5, 0.0, 0.0, 0.0], f), [-0.5, 0.25]);
+    }
+
     /// At the edge of folding (an oblique wave with `lambda a k = 0.9995`, so `det(I + J)`
     /// falls to 5e-4 on its crests): where a query starts on a crest the Newton step gives
     /// way to the fixed point's direction, full steps overshoot and the line search
