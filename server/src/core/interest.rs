@@ -384,8 +384,8 @@ impl Interest {
     /// The ships to send this tick to a client whose ship is `own` (if it is in the frame),
     /// as indices into [`Frame::ships`], within `bits` (see [`ship_bits_budget`]): its own
     /// first, then by age, then by priority; or, when the whole view fits, its own and then
-    /// every ship in view in increasing id order, with no priority worked out. `cost(ships, out)` pushes onto `out` what each
-    /// frame ship of `ships` costs this client, at most `full_bits` (it is asked for a few
+    /// every ship in view in increasing id order, with no priority worked out.
+    /// `cost(ships, out)` pushes onto `out` what each frame ship of `ships` costs this client, at most `full_bits` (it is asked for a few
     /// at a time, 16 ships a batch, or, when most of the view is likely sent, once for every
     /// ship in view, in increasing id order). The view is centred on its own ship, or on
     /// `fallback` when the frame does not hold it.
@@ -561,9 +561,9 @@ impl Interest {
         let counted = all.len() == cands.len();
         // Every candidate fits: all are sent, whatever their ages and priorities, so neither
         // is worked out (the choice is the one the two rounds below make, tested).
-        let fits = counted && used + all.iter().map(|&b| b.min(full_bits)).sum::<usize>() <= bits;
-        if fits {
-            used += all.iter().map(|&b| b.min(full_bits)).sum::<usize>();
+        let whole = counted.then(|| all.iter().map(|&b| b.min(full_bits)).sum::<usize>()).filter(|&w| used + w <= bits);
+        if let Some(whole) = whole {
+            used += whole;
             out.extend(cands.iter().map(|c| c.index as usize));
             sent.extend(cands.iter().map(|c| (c.track, c.index)));
             self.by_priority_last = cands.len() - m;

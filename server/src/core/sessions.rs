@@ -112,6 +112,20 @@ impl Session {
     }
 }
 
+/// Session `s`'s earliest deadline, if it has one: its Hello due, or its blocked stream's
+/// patience of `stall_us`.
+fn deadline_of(s: &Session, stall_us: i64) -> Option<WorldTime> {
+    if s.state == State::Done {
+        return None;
+    }
+    let hello = match s.state {
+        State::AwaitingHello { deadline } => Some(deadline),
+        _ => None,
+    };
+    let stalled = s.blocked_since.map(|b| WorldTime::from_micros(b.as_micros().saturating_add(stall_us)));
+    hello.into_iter().chain(stalled).min()
+}
+
 /// A player's ship whose connection ended: who steered it, and for how long.
 #[derive(Debug, Clone, Copy)]
 pub(super) struct Departure {
@@ -368,27 +382,14 @@ impl Clients {
     /// few messages the driver takes: it reads the sessions of [`Clients::timed`] (a few),
     /// not every session.
     pub fn next_deadline(&self) -> Option<WorldTime> {
-        let next = self.timed.iter().filter_map(|c| self.sessions.get(c)).filter_map(|s| self.deadline_of(s)).min();
+        let stall = self.limits.stall_us;
+        let next = self.timed.iter().filter_map(|c| self.sessions.get(c)).filter_map(|s| deadline_of(s, stall)).min();
         debug_assert_eq!(
             next,
-            self.sessions.values().filter_map(|s| self.deadline_of(s)).min(),
+            self.sessions.values().filter_map(|s| deadline_of(s, stall)).min(),
             "a deadline not timed"
         );
         next
-    }
-
-    /// Session `s`'s earliest deadline, if it has one.
-    fn deadline_of(&self, s: &Session) -> Option<WorldTime> {
-        if s.state == State::Done {
-            return None;
-        }
-        let hello = match s.state {
-            State::AwaitingHello { deadline } => Some(deadline),
-            _ => None,
-        };
-        let stall = self.limits.stall_us;
-        let stalled = s.blocked_since.map(|b| WorldTime::from_micros(b.as_micros().saturating_add(stall)));
-        hello.into_iter().chain(stalled).min()
     }
 
     /// Closes connections that did not say Hello in time, or leave their stream unread.
@@ -421,11 +422,7 @@ impl Clients {
             .collect();
         // Those with no deadline now (welcomed, drained, ended or gone) leave the set.
         let sessions = &self.sessions;
-        self.timed.retain(|c| {
-            sessions.get(c).is_some_and(|s| {
-                s.state != State::Done && (matches!(s.state, State::AwaitingHello { .. }) || s.blocked_since.is_some())
-            })
-        });
+        self.timed.retain(|c| sessions.get(c).and_then(|s| deadline_of(s, stall)).is_some());
         out
     }
 

@@ -548,17 +548,13 @@ impl Sender {
         self.held.insert_sorted(&mut self.new_held);
         // The oldest tick's list, once it leaves the history, holds this one's (a sender
         // would otherwise allocate one a tick, and free one).
-        let mut ships = match self.history.len() as u64 >= HISTORY_TICKS {
-            true => self.history.pop_front().map(|h| h.ships).unwrap_or_default(),
-            false => Vec::new(),
-        };
+        // The history then holds at most HISTORY_TICKS ticks.
+        let oldest = if self.history.len() as u64 >= HISTORY_TICKS { self.history.pop_front() } else { None };
+        let mut ships = oldest.map(|h| h.ships).unwrap_or_default();
         ships.clear();
         ships.extend(kept.iter().map(|&(id, code, _)| (id, code)));
         self.history_ordered &= self.history.back().is_none_or(|h| h.tick < tick);
         self.history.push_back(Sent { tick, time_us, ships, acked: false });
-        while self.history.len() as u64 > HISTORY_TICKS {
-            self.history.pop_front();
-        }
         if !self.forgotten.is_empty() {
             let oldest = self.history.front().map_or(0, |h| h.tick);
             self.forgotten.retain(|_, &mut newest| newest >= oldest);
