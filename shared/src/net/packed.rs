@@ -944,8 +944,12 @@ impl Receiver {
                     *slot = self.codes.get(id);
                 }
             }
-            // Each one's newest state read, so that the loads of the states overlap too.
-            std::hint::black_box(held.iter().flatten().filter_map(|c| c.back()).fold(0, |a, e| a ^ e.0));
+            // Each one's newest and oldest states read, so that the loads of the states overlap
+            // too: the newest for the baseline, the oldest for the commit below, which drops
+            // old states from the front (often another cache line).
+            std::hint::black_box(
+                held.iter().flatten().flat_map(|c| c.front().into_iter().chain(c.back())).fold(0, |a, e| a ^ e.0),
+            );
             for (&(id, e), held) in group.iter().zip(held) {
                 let (at, orders, residual) = match e {
                     Entry::Full(code) => {
