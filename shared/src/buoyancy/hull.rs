@@ -288,6 +288,137 @@ pub(crate) mod tests {
         assert!(matches!(over.validate(), Err(HullError::Sinks { .. })));
     }
 
+    /// The field a class's validation names, or `None` if it passes.
+    fn refused(c: &ShipClass) -> Option<&'static str> {
+        match c.validate() {
+            Ok(()) => None,
+            Err(HullError::BadValue { field, .. } | HullError::BadLayout { field, .. }) => Some(field),
+            Err(HullError::EmptyName(_)) => Some("name"),
+            Err(HullError::Sinks { .. }) => Some("sinks"),
+        }
+    }
+
+    /// Every bound of `validate` at its edge: the limit itself passes and the next value past
+    /// it is refused with its field named; zero is not positive (REPORT.md "Mutation testing",
+    /// the row of `hull.rs`: no test had tried a limit itself).
+    #[test]
+    fn every_bound_holds_at_its_edge() {
+        let c = test_class;
+        // The largest hull of all: 500 m x 500 m x 50 m of draft floats 1e9 kg at 3.9 m.
+        let big = ShipClass { length_m: 500.0, beam_m: 500.0, draft_m: 50.0, mass_kg: 1e9, ..c() };
+        assert_eq!(refused(&big), None);
+        let past = |v: f64| v * (1.0 + 1e-12);
+        let cases: [(&str, ShipClass, ShipClass); 5] = [
+            ("length_m", ShipClass { length_m: 500.0, ..c() }, ShipClass { length_m: past(500.0), ..c() }),
+            ("beam_m", ShipClass { beam_m: 40.0, ..c() }, ShipClass { beam_m: past(40.0), ..c() }),
+            ("draft_m", ShipClass { draft_m: 50.0, ..c() }, ShipClass { draft_m: past(50.0), ..c() }),
+            ("mass_kg", big.clone(), ShipClass { mass_kg: past(1e9), ..big.clone() }),
+            (
+                "block_coefficient",
+                ShipClass { block_coefficient: 1.0, ..c() },
+                ShipClass { block_coefficient: past(1.0), ..c() },
+            ),
+        ];
+        for (field, at, over) in cases {
+            assert_eq!(refused(&at), None, "{field} at its limit: {at:?}");
+            assert_eq!(refused(&over), Some(field), "{field} past its limit: {over:?}");
+        }
+        for field in ["length_m", "beam_m", "draft_m", "mass_kg", "block_coefficient"] {
+            let mut zero = c();
+            *match field {
+                "length_m" => &mut zero.length_m,
+                "beam_m" => &mut zero.beam_m,
+                "draft_m" => &mut zero.draft_m,
+                "mass_kg" => &mut zero.mass_kg,
+                _ => &mut zero.block_coefficient,
+            } = 0.0;
+            let msg = zero.validate().unwrap_err().to_string();
+            assert_eq!(msg, format!("ship.{field} = 0: must be a positive finite number"));
+        }
+        let grid = |along, across| ShipClass { layout: SampleLayout::Grid { along, across }, ..c() };
+        let keel = |n| ShipClass { layout: SampleLayout::KeelAndBeam { n }, ..c() };
+        for (layout, field) in [
+            (grid(2, 2), None),
+            (grid(1, 4), Some("along")),
+            (grid(4, 1), Some("across")),
+            (grid(2048, 2), None),
+            (grid(2, 2048), None),
+            (grid(2049, 2), Some("along * across")),
+            (grid(4096, 1), Some("across")),
+            (grid(4097, 2), Some("along")),
+            (grid(2, 4097), Some("across")),
+            (keel(2), None),
+            (keel(1), Some("n")),
+            (keel(2048), None),
+            (keel(2049), Some("n")),
+        ] {
+            assert_eq!(refused(&layout), field, "{:?}", layout.layout);
+        }
+    }
+
+    /// `sample_count` and `sample_point` agree with `sample_points` in every layout, including
+    /// grids that are not square and an odd keel-and-beam (whose centre counts twice).
+    #[test]
+    fn each_sample_is_the_one_the_list_gives() {
+        for layout in [
+            SampleLayout::Grid { along: 5, across: 3 },
+            SampleLayout::Grid { along: 2, across: 7 },
+            SampleLayout::KeelAndBeam { n: 4 },
+            SampleLayout::KeelAndBeam { n: 5 },
+        ] {
+            let c = ShipClass { layout, ..test_class() };
+            let pts = c.sample_points();
+            assert_eq!(c.sample_count(), pts.len(), "{layout:?}");
+            for (i, p) in pts.iter().enumerate() {
+                assert_eq!(c.sample_point(i), *p, "{layout:?} sample {i}");
+            }
+        }
+        let kb = ShipClass { layout: SampleLayout::KeelAndBeam { n: 5 }, ..test_class() };
+        assert_eq!(kb.sample_count(), 10);
+        assert_eq!(kb.sample_points()[2], [0.0, 0.0]);
+        assert_eq!(kb.sample_points()[7], [0.0, 0.0]);
+        assert_eq!(kb.sample_point(5), [0.0, -4.0]);
+        assert_eq!(kb.sample_point(9), [0.0, 4.0]);
+    }
+
+    /// The box's principal moments against a sum over a lattice of equal point masses filling
+    /// it (the midpoint rule: each moment is low by a factor `1 - 1/n^2` per axis, 2.4e-4 at
+    /// n = 64), for a hull whose three sides differ, so that no two axes can be mistaken.
+    #[test]
+    fn the_moments_of_inertia_are_the_boxs() {
+        let c = test_class(); // 40 m x 10 m x 6 m deep
+        let n = 64;
+        let dm = c.mass_kg / (n * n * n) as f64;
+        let at = |i: usize, side: f64| side * ((i as f64 + 0.5) / n as f64 - 0.5);
+        let mut sum = [0.0f64; 3];
+        for i in 0..n {
+            for j in 0..n {
+                for k in 0..n {
+                    let (x, y, z) = (at(i, c.length_m), at(j, c.beam_m), at(k, c.hull_depth()));
+                    sum[0] += dm * (y * y + z * z);
+                    sum[1] += dm * (x * x + z * z);
+                    sum[2] += dm * (x * x + y * y);
+                }
+            }
+        }
+        let inertia = c.inertia();
+        for axis in 0..3 {
+            let rel = (inertia[axis] - sum[axis]).abs() / sum[axis];
+            assert!(
+                rel < 1e-3,
+                "axis {axis}: {} against the lattice's {} (relative {rel:e}, allowed 1e-3)",
+                inertia[axis],
+                sum[axis]
+            );
+        }
+    }
+
+    #[test]
+    #[should_panic(expected = "sample 15 of 15")]
+    fn a_sample_past_the_last_panics() {
+        test_class().sample_point(15);
+    }
+
     #[test]
     fn samples_cover_waterplane_symmetrically() {
         let c = test_class();

@@ -383,9 +383,186 @@ mod tests {
         assert_eq!(jonswap(0.0, 1e5, 3.3).s_k(0.1, 0.0, f64::INFINITY), 0.0);
     }
 
+    /// A component that names only its wind and fetch takes JONSWAP's mean peak enhancement,
+    /// 3.3, an amplitude of 1, no low-pass filter and the default spreading.
+    #[test]
+    fn a_component_given_only_its_wind_and_fetch_takes_the_defaults() {
+        let j: Jonswap = serde_json::from_str(r#"{"wind_speed_mps": 10, "wind_dir_rad": 0.3, "fetch_m": 1e5}"#)
+            .expect("a component with its three required fields");
+        assert_eq!(j.gamma, 3.3);
+        assert_eq!(j.amplitude, 1.0);
+        assert_eq!(j.lowpass_k, None);
+        assert_eq!(j.spreading, Spreading::default());
+    }
+
+    /// No wind, no fetch or no amplitude each alone makes a component flat, with no energy
+    /// and no breaks; a component with all three is not flat.
+    #[test]
+    fn each_of_no_wind_no_fetch_or_no_amplitude_alone_is_flat() {
+        let live = jonswap(10.0, 1e5, 3.3);
+        assert!(!live.is_flat());
+        assert!(live.s_k(0.05, 0.01, f64::INFINITY) > 0.0);
+        for (what, j) in [
+            ("no wind", jonswap(0.0, 1e5, 3.3)),
+            ("no fetch", jonswap(10.0, 0.0, 3.3)),
+            ("no amplitude", Jonswap { amplitude: 0.0, ..live.clone() }),
+        ] {
+            assert!(j.is_flat(), "{what}: {j:?}");
+            assert_eq!(j.alpha(), 0.0, "{what}");
+            assert_eq!(j.omega_peak(), f64::INFINITY, "{what}");
+            assert_eq!(j.s_k(0.05, 0.01, f64::INFINITY), 0.0, "{what}");
+            assert!(j.breaks(f64::INFINITY).is_empty(), "{what}");
+        }
+    }
+
+    /// The breaks are the wavenumbers whose frequency (by the dispersion relation, the other
+    /// way) is the peak's times each ratio: Donelan–Banner's fit boundaries and the peak, or
+    /// the peak alone, in deep and shallow water; an extreme component whose peak overflows
+    /// (a fetch of 1e-310 m) or underflows (a wind of 1e300 m/s) has none, since a break must
+    /// be finite and positive.
+    #[test]
+    fn the_breaks_are_at_the_peak_and_the_spreadings_boundaries() {
+        for depth in [f64::INFINITY, 8.0] {
+            for (spreading, ratios) in [
+                (Spreading::DonelanBanner, &[0.56, 0.95, 1.0, 1.6][..]),
+                (Spreading::Hasselmann { swell: 0.0 }, &[1.0][..]),
+                (Spreading::Cos2s { s: 8.0, swell: 0.0 }, &[1.0][..]),
+            ] {
+                let j = Jonswap { spreading, ..jonswap(12.0, 5e4, 3.3) };
+                let wp = j.omega_peak();
+                let breaks = j.breaks(depth);
+                assert_eq!(breaks.len(), ratios.len(), "{spreading:?} at depth {depth}: {breaks:?}");
+                for (k, r) in breaks.iter().zip(ratios) {
+                    let w = dispersion::omega(*k, depth);
+                    assert!((w / wp - r).abs() < 1e-9, "{spreading:?} at depth {depth}: w / wp = {} for {r}", w / wp);
+                }
+            }
+        }
+        for j in [jonswap(10.0, 1e-310, 3.3), jonswap(1e300, 1e300, 3.3)] {
+            assert!(!j.is_flat());
+            let wp = j.omega_peak();
+            assert!(wp == f64::INFINITY || wp == 0.0, "{j:?}: the peak {wp} does not overflow or underflow");
+            assert_eq!(j.breaks(f64::INFINITY), Vec::<f64>::new(), "{j:?}");
+        }
+    }
+
+    /// Off the peak, `S(w)` is the published form with the peak's width `sigma` = 0.07 below
+    /// `omega_p` and 0.09 above, written out here with `powf` (at the peak itself both give
+    /// `r = 1`, so `published_jonswap_numbers` cannot tell them apart).
+    #[test]
+    fn the_peak_is_0_07_wide_below_and_0_09_above() {
+        let j = jonswap(10.0, 1e5, 3.3);
+        let (alpha, wp) = (j.alpha(), j.omega_peak());
+        let form = |w: f64, sigma: f64| {
+            let r = (-(w - wp).powi(2) / (2.0 * sigma * sigma * wp * wp)).exp();
+            alpha * GRAVITY * GRAVITY * w.powf(-5.0) * (-1.25 * (wp / w).powf(4.0)).exp() * 3.3f64.powf(r)
+        };
+        for x in [0.8, 0.9, 0.97, 0.999, 1.001, 1.03, 1.1, 1.3] {
+            let w = x * wp;
+            let want = form(w, if x < 1.0 { 0.07 } else { 0.09 });
+            let other = form(w, if x < 1.0 { 0.09 } else { 0.07 });
+            let got = j.s_omega(w);
+            assert!((got / want - 1.0).abs() < 1e-12, "w = {x} wp: {got} against {want}");
+            assert!((other / want - 1.0).abs() > 1e-9, "w = {x} wp: the test cannot tell the widths apart");
+        }
+    }
+
+    /// `a^2 TMA(k) L(k) S(w(k))`, each factor alone: an amplitude of 2 is four times the
+    /// variance, the depth factor multiplies (a shallow 4 m), and the low-pass filter is
+    /// `exp(-(k / k_lp)^2)` at wavenumbers below, at and above `k_lp`.
+    #[test]
+    fn the_wavenumber_spectrum_applies_amplitude_depth_and_low_pass_each() {
+        let base = jonswap(10.0, 1e5, 3.3);
+        let depth = 4.0;
+        for k in [0.15, 0.2, 0.3, 0.5, 0.75] {
+            let w = dispersion::omega(k, depth);
+            let plain = base.s_omega(w) * dispersion::tma_factor(k, depth);
+            assert!(plain > 0.0 && dispersion::tma_factor(k, depth) < 0.999, "k {k}: not a shallow-water case");
+            assert!((base.s_omega_at_k(k, depth) / plain - 1.0).abs() < 1e-12, "k {k}: the depth factor");
+            let loud = Jonswap { amplitude: 2.0, ..base.clone() };
+            assert!((loud.s_omega_at_k(k, depth) / plain - 4.0).abs() < 1e-12, "k {k}: the amplitude");
+            let k_lp = 0.3;
+            let filtered = Jonswap { lowpass_k: Some(k_lp), ..base.clone() };
+            let want = plain * (-(k / k_lp) * (k / k_lp)).exp();
+            assert!((filtered.s_omega_at_k(k, depth) / want - 1.0).abs() < 1e-12, "k {k}: the low-pass");
+        }
+    }
+
+    /// `S(w)` is zero at zero and negative frequencies (its form divides by `w^5`).
+    #[test]
+    fn no_energy_at_zero_or_negative_frequency() {
+        let j = jonswap(10.0, 1e5, 3.3);
+        for w in [0.0, -1e-9, -0.5, -100.0, f64::NEG_INFINITY] {
+            assert_eq!(j.s_omega(w), 0.0, "S({w})");
+        }
+        assert!(j.s_omega(j.omega_peak()) > 0.0);
+        // Nor at k = 0 (the mean level), in deep and shallow water.
+        assert_eq!(j.s_k(0.0, 0.0, f64::INFINITY), 0.0);
+        assert_eq!(j.s_k(0.0, 0.0, 4.0), 0.0);
+        // Pierson–Moskowitz likewise, and with no wind at all.
+        let pm = PiersonMoskowitz { wind_speed_mps: 10.0 };
+        for w in [0.0, -0.5, f64::NEG_INFINITY] {
+            assert_eq!(pm.s_omega(w), 0.0, "PM S({w})");
+        }
+        assert!(pm.s_omega(0.855 * GRAVITY / 10.0) > 0.0);
+        for u in [0.0, -3.0] {
+            assert_eq!(PiersonMoskowitz { wind_speed_mps: u }.s_omega(0.8), 0.0, "PM at a wind of {u}");
+        }
+    }
+
+    /// Simpson's rule in `ln w` is exact for an integrand that is a cubic in `u = ln w`
+    /// (`f(w) w = u^3 - 2 u + 1`), for any count of intervals, an odd one rounded up to the
+    /// next even (so 1 interval takes 3 points and 5 take 7).
+    #[test]
+    fn the_log_integral_is_simpsons_rule_in_ln_w() {
+        use std::cell::Cell;
+        let (w_lo, w_hi) = (0.05, 20.0);
+        let (a, b) = (f64::ln(w_lo), f64::ln(w_hi));
+        let exact = |u: f64| u.powi(4) / 4.0 - u * u + u;
+        let want = exact(b) - exact(a);
+        for (n, points) in [(1, 3), (2, 3), (5, 7), (6, 7), (40, 41)] {
+            let calls = Cell::new(0);
+            let got = integrate_log(
+                |w: f64| {
+                    calls.set(calls.get() + 1);
+                    let u = w.ln();
+                    (u * u * u - 2.0 * u + 1.0) / w
+                },
+                w_lo,
+                w_hi,
+                n,
+            );
+            assert!((got - want).abs() < 1e-12 * want.abs().max(1.0), "n {n}: {got} against {want}");
+            assert_eq!(calls.get(), points, "n {n}: the points evaluated");
+        }
+    }
+
+    /// The peak of a smooth bump is found to 1e-9 wherever it lies between two samples of the
+    /// scan (a third and two thirds of a step past one, on either side of the best sample),
+    /// and a function that is zero everywhere has none.
+    #[test]
+    fn the_peak_is_found_between_the_scans_samples() {
+        let (w_lo, w_hi) = (0.01, 100.0);
+        let step = (f64::ln(w_hi) - f64::ln(w_lo)) / 2000.0;
+        for i in [3, 700, 1000, 1996] {
+            for frac in [0.33, 0.67] {
+                let w0 = (f64::ln(w_lo) + (i as f64 + frac) * step).exp();
+                let bump = |w: f64| (-(w.ln() - w0.ln()).powi(2) / (2.0 * 0.05 * 0.05)).exp();
+                let found = peak_frequency(bump, w_lo, w_hi).expect("a peak");
+                assert!((found / w0 - 1.0).abs() < 1e-9, "sample {i} + {frac}: {found} against {w0}");
+            }
+        }
+        assert_eq!(peak_frequency(|_| 0.0, w_lo, w_hi), None);
+    }
+
     #[test]
     fn wrap_angle_range() {
-        for &a in &[-10.0, -PI, 0.0, PI, 3.0 * PI, 1e6] {
+        // Just below -pi, `a + pi` is a tiny negative number whose `rem_euclid(TAU)` rounds to
+        // TAU itself, which the last step brings back to -pi.
+        let below = f64::from_bits((-PI).to_bits() + 1);
+        assert!((below + PI).rem_euclid(2.0 * PI) - PI >= PI, "the rounding case is not reached");
+        assert_eq!(wrap_angle(below), -PI);
+        for &a in &[-10.0, -PI, below, 0.0, PI, 3.0 * PI, 1e6, -1e6] {
             let w = wrap_angle(a);
             assert!((-PI..PI).contains(&w), "{a} -> {w}");
             assert!(((a - w) / (2.0 * PI)).fract().abs() < 1e-9 || ((a - w) / (2.0 * PI)).fract().abs() > 1.0 - 1e-9);
