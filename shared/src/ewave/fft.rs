@@ -74,3 +74,55 @@ pub(crate) fn wavenumber(m: usize, n: usize, dx: f64) -> f64 {
 pub(crate) fn neg(m: usize, n: usize) -> usize {
     (n - m) % n
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A plane wave `e^{+i 2 pi (mx x + my y) / n}` transforms forward to `n^2` in bin
+    /// `(mx, my)` (row-major: row `my`, column `mx`) and to nothing elsewhere, so the sign
+    /// convention and the two transposes are the ones documented; the inverse brings it back.
+    #[test]
+    fn a_plane_wave_lands_in_its_own_bin_and_comes_back() {
+        let n = 16;
+        let mut fft = Fft2::new(n);
+        for (mx, my) in [(1, 0), (0, 3), (2, 5), (15, 9), (8, 8)] {
+            let wave: Vec<Complex64> = (0..n * n)
+                .map(|c| {
+                    let (x, y) = ((c % n) as f64, (c / n) as f64);
+                    Complex64::from_polar(1.0, 2.0 * PI * (mx as f64 * x + my as f64 * y) / n as f64)
+                })
+                .collect();
+            let mut data = wave.clone();
+            fft.forward(&mut data);
+            for (c, z) in data.iter().enumerate() {
+                let want = if c == my * n + mx { (n * n) as f64 } else { 0.0 };
+                assert!((z - Complex64::new(want, 0.0)).norm() < 1e-9, "wave ({mx}, {my}), bin {c}: {z}");
+            }
+            fft.inverse(&mut data);
+            for (z, w) in data.iter().zip(&wave) {
+                assert!((z - w).norm() < 1e-12, "wave ({mx}, {my}): {z} came back for {w}");
+            }
+        }
+    }
+
+    /// Bins below `n / 2` are positive, the Nyquist bin and those above are negative, `neg`
+    /// pairs each bin with its mirror (0 and Nyquist with themselves).
+    #[test]
+    fn bins_have_signed_wavenumbers_and_mirrors() {
+        let (n, dx) = (8, 0.5);
+        let dk = 2.0 * PI / (n as f64 * dx);
+        let want = [0.0, 1.0, 2.0, 3.0, -4.0, -3.0, -2.0, -1.0];
+        for (m, s) in want.iter().enumerate() {
+            assert!((wavenumber(m, n, dx) - s * dk).abs() < 1e-12, "bin {m}: {}", wavenumber(m, n, dx));
+        }
+        let mirrors: Vec<usize> = (0..n).map(|m| neg(m, n)).collect();
+        assert_eq!(mirrors, [0, 7, 6, 5, 4, 3, 2, 1]);
+    }
+
+    /// The plans print as their size (rustfft's plans have no `Debug` of their own).
+    #[test]
+    fn a_plan_prints_its_size() {
+        assert_eq!(format!("{:?}", Fft2::new(8)), "Fft2 { n: 8 }");
+    }
+}

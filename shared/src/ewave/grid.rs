@@ -34,3 +34,29 @@ pub(crate) fn shift_field(field: &mut [f64], n: usize, sx: i128, sy: i128) {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A shift along one axis alone moves that axis only (new `(i, j)` holds old
+    /// `(i + sx, j + sy)`, zero where that is off the grid), in either direction; no shift
+    /// changes nothing, and a shift of a whole grid or more leaves only zeros.
+    #[test]
+    fn a_shift_along_one_axis_moves_that_axis_alone() {
+        let n = 6;
+        let old: Vec<f64> = (0..n * n).map(|c| 1.0 + c as f64).collect();
+        for (sx, sy) in [(3, 0), (-2, 0), (0, 4), (0, -1), (2, -3), (0, 0), (6, 0), (0, -7)] {
+            let mut f = old.clone();
+            shift_field(&mut f, n, sx, sy);
+            for j in 0..n {
+                for i in 0..n {
+                    let (oi, oj) = (i as i128 + sx, j as i128 + sy);
+                    let inside = (0..n as i128).contains(&oi) && (0..n as i128).contains(&oj);
+                    let want = if inside { old[oj as usize * n + oi as usize] } else { 0.0 };
+                    assert_eq!(f[j * n + i], want, "shift ({sx}, {sy}), cell ({i}, {j})");
+                }
+            }
+        }
+    }
+}
