@@ -385,9 +385,9 @@ impl Interest {
     /// as indices into [`Frame::ships`], within `bits` (see [`ship_bits_budget`]): its own
     /// first, then by age, then by priority; or, when the whole view fits, its own and then
     /// every ship in view in increasing id order, with no priority worked out.
-    /// `cost(ships, out)` pushes onto `out` what each frame ship of `ships` costs this client, at most `full_bits` (it is asked for a few
-    /// at a time, 16 ships a batch, or, when most of the view is likely sent, once for every
-    /// ship in view, in increasing id order). The view is centred on its own ship, or on
+    /// `cost(ships, out)` pushes onto `out` what each frame ship of `ships` costs this client,
+    /// at most `full_bits` (it is asked for a few at a time, 16 ships a batch, or, when most of
+    /// the view is likely sent, once for every ship in view, in increasing id order). The view is centred on its own ship, or on
     /// `fallback` when the frame does not hold it.
     #[allow(clippy::too_many_arguments)]
     pub fn choose(

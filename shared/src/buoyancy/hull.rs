@@ -323,15 +323,13 @@ pub(crate) mod tests {
             assert_eq!(refused(&at), None, "{field} at its limit: {at:?}");
             assert_eq!(refused(&over), Some(field), "{field} past its limit: {over:?}");
         }
-        for field in ["length_m", "beam_m", "draft_m", "mass_kg", "block_coefficient"] {
-            let mut zero = c();
-            *match field {
-                "length_m" => &mut zero.length_m,
-                "beam_m" => &mut zero.beam_m,
-                "draft_m" => &mut zero.draft_m,
-                "mass_kg" => &mut zero.mass_kg,
-                _ => &mut zero.block_coefficient,
-            } = 0.0;
+        for (field, zero) in [
+            ("length_m", ShipClass { length_m: 0.0, ..c() }),
+            ("beam_m", ShipClass { beam_m: 0.0, ..c() }),
+            ("draft_m", ShipClass { draft_m: 0.0, ..c() }),
+            ("mass_kg", ShipClass { mass_kg: 0.0, ..c() }),
+            ("block_coefficient", ShipClass { block_coefficient: 0.0, ..c() }),
+        ] {
             let msg = zero.validate().unwrap_err().to_string();
             assert_eq!(msg, format!("ship.{field} = 0: must be a positive finite number"));
         }

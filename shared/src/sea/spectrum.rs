@@ -473,16 +473,16 @@ mod tests {
     #[test]
     fn the_wavenumber_spectrum_applies_amplitude_depth_and_low_pass_each() {
         let base = jonswap(10.0, 1e5, 3.3);
+        let loud = Jonswap { amplitude: 2.0, ..base.clone() };
+        let k_lp = 0.3;
+        let filtered = Jonswap { lowpass_k: Some(k_lp), ..base.clone() };
         let depth = 4.0;
         for k in [0.15, 0.2, 0.3, 0.5, 0.75] {
             let w = dispersion::omega(k, depth);
             let plain = base.s_omega(w) * dispersion::tma_factor(k, depth);
             assert!(plain > 0.0 && dispersion::tma_factor(k, depth) < 0.999, "k {k}: not a shallow-water case");
             assert!((base.s_omega_at_k(k, depth) / plain - 1.0).abs() < 1e-12, "k {k}: the depth factor");
-            let loud = Jonswap { amplitude: 2.0, ..base.clone() };
             assert!((loud.s_omega_at_k(k, depth) / plain - 4.0).abs() < 1e-12, "k {k}: the amplitude");
-            let k_lp = 0.3;
-            let filtered = Jonswap { lowpass_k: Some(k_lp), ..base.clone() };
             let want = plain * (-(k / k_lp) * (k / k_lp)).exp();
             assert!((filtered.s_omega_at_k(k, depth) / want - 1.0).abs() < 1e-12, "k {k}: the low-pass");
         }
