@@ -23,6 +23,7 @@ pub mod clock_study;
 pub mod ewave_report;
 pub mod ewave_study;
 pub mod extremes;
+pub mod ghosts;
 pub mod gpu_study;
 pub mod plot;
 pub mod query_study;

@@ -14,6 +14,10 @@
 //! - `swell-report attack --kind KIND --connect ADDR --cert FILE`: one attack on a running
 //!   server (stream sink, ghosts, non-reader, connection flood, request flood, resume race),
 //!   its figures as JSON.
+//! - `swell-report ghosts [--scene scenes/fleet.toml] [--runs 8]`: the ghost attack measured,
+//!   each run on a fresh server: the tick mean calm and during 2,000 cycles of connect, Hello
+//!   and vanish, their ratio, the world's ships afterwards against the scene's, and the next
+//!   client's wait for its Welcome, as JSON.
 //! - `swell-report bench [--json] [--budget-s S] [--ships N]`: the server's throughput in one
 //!   run: cascade step against bare RustFFT at 128 and 256, pose and spring per ship at 4, 16
 //!   and 64 samples, the tick of 10,000 ships on one thread and on all, and the ships one
@@ -36,7 +40,7 @@ use anyhow::Context;
 use clap::{Parser, Subcommand};
 use swell_shared::scene;
 use swell_tests::study::Size;
-use swell_tests::{attack, bench, buoyancy_study, ewave_report, gpu_study, replication, report, scale, soak};
+use swell_tests::{attack, bench, buoyancy_study, ewave_report, ghosts, gpu_study, replication, report, scale, soak};
 
 #[derive(Parser, Debug)]
 #[command(name = "swell-report", version, about = "Error against run time for Swell's numerical methods")]
@@ -106,6 +110,8 @@ enum Command {
     Attack(attack::AttackArgs),
     /// Players join, sail, fire and leave at random against a real server for `--minutes`.
     Soak(soak::SoakArgs),
+    /// The ghost attack measured: the tick calm and during it, ships conserved, over `--runs`.
+    Ghosts(ghosts::GhostsArgs),
     /// The server's throughput: cascade overhead, pose per ship, ticks of 10,000 ships.
     Bench {
         /// One JSON object instead of a table.
@@ -222,6 +228,11 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Replication(a) => println!("{}", replication::run(&a)?),
         Command::Scale(a) => println!("{}", scale::run(&a)?),
         Command::FleetScene(a) => println!("{}", scale::write_fleet_scene(&a)?),
+        Command::Ghosts(a) => {
+            let r = ghosts::run(&a)?;
+            println!("{r}");
+            anyhow::ensure!(r["ships_conserved"] == true, "ghost ships were left (see each run's ships_after)");
+        }
         Command::Soak(a) => {
             let r = soak::run(&a)?;
             println!("{r}");

@@ -68,10 +68,6 @@ fn delivered(summary: &Value) -> f64 {
     got / (got + lost).max(1.0)
 }
 
-fn ships(line: &Value) -> usize {
-    line["ships"].as_array().map_or(0, Vec::len)
-}
-
 /// Time to a Welcome for a new client, s (an attacker process of one polite connection).
 fn join_time_s(server: &Server) -> f64 {
     let r = result(attacker(server, "connection-flood", &["--count", "1", "--seconds", "0.1"]));
@@ -107,78 +103,36 @@ fn a_stream_sink_is_refused_and_costs_little_memory() {
     assert!(delivered(&h) >= 0.95, "honest client: {h}");
 }
 
-/// 2,000 cycles of connect, Hello and vanish (8 at once) against a server on `scene`: the
-/// world's ships return to the scene's, a new client is welcomed within 1 s; returns the tick
-/// mean (the median of the per-second windows) calm and during the flood, ms.
-fn ghosts(scene: &str) -> (f64, f64) {
-    let dir = util::temp_dir(&format!("ghosts_{scene}"));
-    let server = server::start(&dir, scene, &[]);
-    // Five calm windows before the attack and three after it: with two or three, one noisy
-    // second on a shared machine moved the calm median by 10 to 30%.
-    std::thread::sleep(Duration::from_secs(6));
-    let scene_ships = ships(&server.last().expect("a status line"));
-    let field = |key: &str, from: usize, to: usize| -> Vec<f64> {
-        let lines = server.lines();
-        lines[from.min(lines.len())..to.min(lines.len())].iter().filter_map(|l| l[key].as_f64()).collect()
-    };
-    let tick_means = |from: usize, to: usize| field("tick_mean_ms", from, to);
-    // Calm: the windows before the attack (less the first, which holds the start) and those
-    // after it; during: the windows wholly inside it (each line reports the second before it).
-    let mut calm = tick_means(1, usize::MAX);
-    let during_from = server.lines().len();
-    let a = result(attacker(&server, "ghosts", &["--count", "2000", "--parallel", "8"]));
-    let during_to = server.lines().len();
-    let during = tick_means(during_from + 1, during_to);
-    let during_cpu = field("tick_cpu_mean_ms", during_from + 1, during_to);
-    assert_eq!(f(&a, "cycles"), 2000.0, "{a}");
-    // The rule: a session this short earns no grace, so its ship goes at the next tick.
-    std::thread::sleep(Duration::from_millis(1500));
-    let last = server.last().expect("a status line");
-    let join = join_time_s(&server);
-    std::thread::sleep(Duration::from_millis(3500));
-    let calm_cpu: Vec<f64> =
-        [field("tick_cpu_mean_ms", 1, during_from), field("tick_cpu_mean_ms", during_to + 2, usize::MAX)].concat();
-    calm.extend(tick_means(during_to + 2, usize::MAX));
-    let median = |mut v: Vec<f64>| {
-        v.sort_by(f64::total_cmp);
-        v[v.len() / 2]
-    };
-    println!("tick means calm {calm:.2?}, during {during:.2?}");
-    // The ticking thread's CPU time: what the tick computed, apart from waiting for a core.
-    println!("tick CPU means calm {calm_cpu:.2?}, during {during_cpu:.2?}");
-    let (calm_ms, during_ms) = (median(calm), median(during));
-    println!(
-        "ghosts on {scene}: {a}\nships {} (scene {scene_ships}); join {join:.3} s; tick mean {calm_ms:.2} -> {during_ms:.2} ms",
-        ships(&last)
-    );
-    assert_eq!(ships(&last), scene_ships, "ghost ships: {last}");
-    assert_eq!(last["clients"], 0);
-    assert!(join < 1.0, "a new client waited {join} s for its Welcome");
-    (calm_ms, during_ms)
-}
-
+/// 2,000 cycles of connect, Hello and vanish (8 at once) against a server on the open ocean,
+/// by `swell-report ghosts` (one run): the world's ships return to the scene's, a new client
+/// is welcomed within 1 s, and the tick mean (the median of the per-second windows) during
+/// the flood stays within 20% and 0.2 ms of the calm one. The 0.2 ms: the during windows
+/// pose up to 8 more ships (the ghosts' own, while they last) and join and drop ~30
+/// connections a tick, on a tick of a third of a millisecond. The bound, 20% and no
+/// floor, is the fleet's figure over several runs, a report (`swell-report ghosts --scene
+/// scenes/fleet.toml --runs 8`; REPORT.md "Attacks" quotes it).
 #[test]
 fn ghosts_leave_the_world_as_it_was() {
     let _one = serial();
-    let (calm_ms, during_ms) = ghosts("open_ocean");
-    // Within 20%, and 0.2 ms: the during windows pose up to 8 more ships (the ghosts' own,
-    // while they last) and join and drop ~30 connections a tick, on a tick of a third of a
-    // millisecond (REPORT.md "Attacks" quotes the figures).
+    let out = Command::new(util::bin("swell-report"))
+        .args(["ghosts", "--runs", "1", "--server"])
+        .arg(util::bin("swell-server"))
+        .arg("--scene")
+        .arg(util::scene("open_ocean"))
+        .output()
+        .expect("swell-report ghosts");
+    let text = String::from_utf8_lossy(&out.stdout).into_owned();
+    assert!(out.status.success(), "{text}\n{}", String::from_utf8_lossy(&out.stderr));
+    let r: Value = serde_json::from_str(text.lines().last().expect("a JSON line")).expect("JSON");
+    let run = &r["runs"][0];
+    println!("ghosts: {run}");
+    assert_eq!(f(&run["attack"], "cycles"), 2000.0, "{run}");
+    assert_eq!(run["ships_after"], run["scene_ships"], "ghost ships: {run}");
+    assert_eq!(run["clients_after"], 0, "{run}");
+    assert_eq!(run["welcomed_after"], 1, "a new client was not welcomed: {run}");
+    assert!(f(run, "join_s") < 1.0, "a new client waited for its Welcome: {run}");
+    let (calm_ms, during_ms) = (f(run, "tick_mean_calm_ms"), f(run, "tick_mean_during_ms"));
     assert!(during_ms <= calm_ms * 1.2 + 0.2, "tick mean {calm_ms:.2} ms before, {during_ms:.2} ms during");
-}
-
-/// The bound, 20% and no floor, on the 400-ship fleet, whose tick is real work (on
-/// rayon's pool) and on which the ghosts' own ships are noise. With the network's threads at
-/// nice 10 (`swell_server::priority`), protocol 5's cheap joins, snapshots only to a
-/// connection heard on the datagram path and the driver as the pool's thread 0, the tick mean
-/// rose -10% to +20% in 8 runs on the loaded 2-core machine, whose calm windows alone spread
-/// by 30 to 60% (REPORT.md "Attacks"): too close to the bound for CI.
-#[test]
-#[ignore = "within 20% in 8 of 8 runs, one at 1.20, on a noisy 2-core machine; REPORT.md \"Attacks\""]
-fn ghosts_on_the_fleet_keep_the_tick_within_20_percent() {
-    let _one = serial();
-    let (calm_ms, during_ms) = ghosts("fleet");
-    assert!(during_ms <= calm_ms * 1.2, "tick mean {calm_ms:.2} ms before, {during_ms:.2} ms during");
 }
 
 #[test]

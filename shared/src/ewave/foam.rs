@@ -62,6 +62,68 @@ mod tests {
     use crate::sea::cascade::{BandFields, FieldSet};
     use crate::sea::foam::FoamField;
 
+    /// One step on a grid of 2 m cells, from foam already there, with each of the Jacobian's
+    /// four derivatives non-zero, against the step written out: the derivatives of two plane
+    /// waves in closed form (a central difference of `sin(k x)` is `cos(k x) sin(k dx) / dx`),
+    /// the blur's neighbours found by wrapping signed indices.
+    #[test]
+    fn one_step_is_the_model_written_out() {
+        let (n, dx, dt) = (16usize, 2.0, 0.1);
+        let p = FoamParams { threshold: 0.9, gain: 10.0, decay_s: 2.5, diffusion: 1.5 };
+        let l = n as f64 * dx;
+        let k = |m: f64| std::f64::consts::TAU * m / l;
+        let (k1, k2) = ([k(1.0), k(2.0)], [k(3.0), k(-1.0)]);
+        let (amp1, amp2) = (2.0, 1.5);
+        let th = |kk: [f64; 2], i: i64, j: i64| kk[0] * i as f64 * dx + kk[1] * j as f64 * dx;
+        let cell = |i: i64, j: i64| (j.rem_euclid(n as i64) * n as i64 + i.rem_euclid(n as i64)) as usize;
+        let mut dxf = vec![0.0; n * n];
+        let mut dyf = vec![0.0; n * n];
+        let mut rng = crate::ewave::tests::SplitMix64::new(7);
+        let before: Vec<f64> = (0..n * n).map(|_| 0.5 + 0.5 * rng.symmetric()).collect();
+        for j in 0..n as i64 {
+            for i in 0..n as i64 {
+                dxf[cell(i, j)] = amp1 * th(k1, i, j).sin();
+                dyf[cell(i, j)] = amp2 * th(k2, i, j).cos();
+            }
+        }
+        let mut foam = before.clone();
+        step(&p, &mut foam, &dxf, &dyf, n, dx, dt);
+        let a = f64::from(p.diffusion) * dt;
+        let fade = (-dt / f64::from(p.decay_s)).exp();
+        let (mut folded, mut capped) = (0, 0);
+        for j in 0..n as i64 {
+            for i in 0..n as i64 {
+                let c1 = amp1 * th(k1, i, j).cos() / dx;
+                let s2 = -amp2 * th(k2, i, j).sin() / dx;
+                let (dxx, dxy) = (c1 * (k1[0] * dx).sin(), c1 * (k1[1] * dx).sin());
+                let (dyx, dyy) = (s2 * (k2[0] * dx).sin(), s2 * (k2[1] * dx).sin());
+                let jac = (1.0 + dxx) * (1.0 + dyy) - dxy * dyx;
+                let near = [(1, 0), (-1, 0), (0, 1), (0, -1)].map(|(di, dj)| before[cell(i + di, j + dj)]);
+                let blur = (1.0 - 4.0 * a) * before[cell(i, j)] + a * near.iter().sum::<f64>();
+                let raw = fade * blur + f64::from(p.gain) * dt * (f64::from(p.threshold) - jac).max(0.0);
+                folded += usize::from(jac < f64::from(p.threshold));
+                capped += usize::from(raw > 1.0);
+                let got = foam[cell(i, j)];
+                assert!((got - raw.min(1.0)).abs() < 1e-12, "cell ({i}, {j}): {got} against {}", raw.min(1.0));
+            }
+        }
+        // The case tests what it says: some cells fold and some do not, and some reach the cap.
+        assert!(folded > 0 && folded < n * n && capped > 0, "folded {folded}, capped {capped}");
+    }
+
+    /// A step of 0, of less than 0 or of NaN leaves the foam as it was.
+    #[test]
+    fn a_step_that_is_not_forward_changes_nothing() {
+        let n = 8;
+        let before: Vec<f64> = (0..n * n).map(|i| (i % 7) as f64 / 7.0).collect();
+        let dxf: Vec<f64> = (0..n * n).map(|i| 3.0 * (i as f64).sin()).collect();
+        for dt in [0.0, -0.1, -1e9, f64::NAN, f64::INFINITY] {
+            let mut foam = before.clone();
+            step(&FoamParams::default(), &mut foam, &dxf, &dxf, n, 1.0, dt);
+            assert_eq!(foam, before, "dt = {dt}");
+        }
+    }
+
     /// The eWave foam step and the wind-wave `FoamField::step` give the same energy (to f32
     /// rounding) for the same Jacobian: one model. `Dx = c sin(2 pi x / 8)` with `Dy = 0`
     /// has `J = 1 + dDx/dx`, which folds below the threshold on every eighth column.

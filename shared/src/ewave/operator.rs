@@ -114,6 +114,38 @@ pub(crate) fn moving_forcing(
 mod tests {
     use super::*;
 
+    /// `a = k tanh(k d)` and `w^2 = g a` at finite depth, with the shallow-water and
+    /// deep-water limits (`w = k sqrt(g d)`, `w^2 = g k`), and nothing for `k <= 0`.
+    #[test]
+    fn dispersion_is_the_finite_depth_relation() {
+        let g = 9.81;
+        for (k, d) in [(0.5, 2.0), (0.05, 3.0), (2.0, 0.7), (1.3, 40.0)] {
+            let (w, a) = dispersion(k, d, g);
+            let exact = k * (k * d).tanh();
+            assert!((a - exact).abs() < 1e-15 * exact, "k {k}, d {d}: a {a} against {exact}");
+            assert!((w * w - g * a).abs() < 1e-13 * g * a, "k {k}, d {d}: w {w}");
+        }
+        let (w, _) = dispersion(1e-3, 1.0, g);
+        let shallow = 1e-3 * (g * 1.0f64).sqrt();
+        assert!((w - shallow).abs() < 1e-6 * shallow, "shallow: {w} against {shallow}");
+        let (w, a) = dispersion(0.8, f64::INFINITY, g);
+        assert!(a == 0.8 && (w * w - g * 0.8).abs() < 1e-13, "deep: w {w}, a {a}");
+        assert_eq!(dispersion(0.0, 5.0, g), (0.0, 0.0));
+        assert_eq!(dispersion(-1.0, 5.0, g), (0.0, 0.0));
+    }
+
+    /// The series near 0 is `sin(x) / x` to rounding on both sides of its switch.
+    #[test]
+    fn sinc_is_sin_over_x_near_zero() {
+        assert_eq!(sinc(0.0), 1.0);
+        for x in [1e-6f64, 1e-5, 5e-5, 9.9e-5, 1e-4, 1.01e-4, 1e-3, 0.5, 3.0] {
+            for x in [x, -x] {
+                let exact = x.sin() / x;
+                assert!((sinc(x) - exact).abs() < 4e-16, "sinc({x}) = {} against {exact}", sinc(x));
+            }
+        }
+    }
+
     #[test]
     fn moving_forcing_matches_constant_closed_form() {
         let (g, t) = (9.81, 0.7);

@@ -227,3 +227,68 @@ fn choppy_displacement_sharpens_crests() {
     }
     assert!(err < 1e-12, "allowed 1e-12, got {err:e}");
 }
+
+/// A solver placed anywhere in the world computes the same waves: a grid whose cell (0, 0)
+/// is world cell (5, -3), given the same hull, an explosion now and one to come, each
+/// moved by (5, -3) cells, holds the same fields cell for cell as the grid at the origin.
+/// The explosion to come waits until the step that reaches its time, and that step takes it.
+/// The sources sit off-centre and the cells are 0.5 m, so that a position taken against the
+/// wrong origin (or the origin in cells as metres) moves a source.
+#[test]
+fn a_grid_anywhere_computes_the_same_waves() {
+    use crate::ewave::{Explosion, HullSource};
+    let (n, dx) = (64, 0.5);
+    let run = |origin: [i64; 2]| {
+        let shift = |p: [f64; 2]| [p[0] + origin[0] as f64 * dx, p[1] + origin[1] as f64 * dx];
+        let mut s = EwaveSolver::new(EwaveConfig::new(n, dx), origin).unwrap();
+        let hull = HullSource::new(shift([9.0, 13.0]), [1.5, 0.5], 4.0, 1.2, 0.6);
+        assert_eq!(s.add_hull(hull), Ok(0));
+        assert_eq!(s.add_hull(HullSource::new(shift([22.0, 7.5]), [0.0, -1.0], 3.0, 1.0, 0.3)), Ok(1));
+        let now = Explosion { position: shift([20.0, 22.0]), time: 0.0, radius: 1.5, energy: 2e4 };
+        // Due at the end of the third step of 0.125 s, exactly (the sums are exact in binary).
+        let later = Explosion { position: shift([11.0, 24.0]), time: 0.375, radius: 1.0, energy: 1e4 };
+        s.add_explosion(now).unwrap();
+        s.add_explosion(later).unwrap();
+        let waiting = [later];
+        for step in 1..=5 {
+            let expected: &[Explosion] = if step <= 3 { &waiting } else { &[] };
+            assert_eq!(s.pending_explosions(), expected, "before step {step}");
+            s.step(0.125).unwrap();
+        }
+        assert!(s.time() == 0.625 && s.steps_run() == 5, "time {} after 5 steps", s.time());
+        s
+    };
+    let (home, away) = (run([0, 0]), run([5, -3]));
+    assert!(home.height().iter().any(|h| h.abs() > 1e-4), "the sources raised nothing");
+    for (what, a, b) in [
+        ("height", home.height(), away.height()),
+        ("potential", home.potential(), away.potential()),
+        ("foam", home.foam(), away.foam()),
+    ] {
+        let scale = a.iter().fold(1e-30f64, |m, v| m.max(v.abs()));
+        let err = a.iter().zip(b).fold(0.0f64, |m, (x, y)| m.max((x - y).abs()));
+        assert!(err <= 1e-9 * scale, "{what}: the grid at (5, -3) differs by {err:e} of {scale:e}");
+    }
+}
+
+/// The lateral displacement of an oblique plane wave `h = A cos(k . x)` is
+/// `-lambda A (k / |k|) sin(k . x)`, along the wave's direction in both components.
+#[test]
+fn an_oblique_wave_displaces_along_its_direction() {
+    let (n, dx) = (64, 1.0);
+    let mut cfg = EwaveConfig::new(n, dx);
+    cfg.choppiness = 0.8;
+    let mut s = EwaveSolver::new(cfg, [0, 0]).unwrap();
+    let (amp, l) = (0.4, n as f64 * dx);
+    let k = [2.0 * PI * 3.0 / l, 2.0 * PI * -2.0 / l];
+    let km = k[0].hypot(k[1]);
+    let theta = |c: usize| k[0] * (c % n) as f64 * dx + k[1] * (c / n) as f64 * dx;
+    let h: Vec<f64> = (0..n * n).map(|c| amp * theta(c).cos()).collect();
+    s.set_state(&h, &vec![0.0; n * n]).unwrap();
+    for c in 0..n * n {
+        let along = -0.8 * amp * theta(c).sin() / km;
+        let (ex, ey) = (along * k[0], along * k[1]);
+        let (gx, gy) = (s.displacement_x()[c], s.displacement_y()[c]);
+        assert!((gx - ex).abs() < 1e-12 && (gy - ey).abs() < 1e-12, "cell {c}: ({gx}, {gy}) against ({ex}, {ey})");
+    }
+}

@@ -83,6 +83,64 @@ fn non_finite_inputs_are_rejected_or_ignored() {
     assert!(EwaveSolver::new(EwaveConfig::new(100, 1.0), [0, 0]).is_err(), "n = 100 accepted");
 }
 
+/// Every field of the configuration is checked alone, at its edge: the last value allowed
+/// passes, the first one past it fails with the message that names the field.
+#[test]
+fn every_config_field_is_checked_at_its_edge() {
+    type Edit = fn(&mut EwaveConfig);
+    let base = EwaveConfig::new(64, 1.0);
+    let cases: [(&str, Edit, bool); 28] = [
+        ("n", |c| c.n = 1024, true),
+        ("n", |c| c.n = 32, false),
+        ("n", |c| c.n = 2048, false),
+        ("n", |c| c.n = 96, false),
+        ("dx", |c| c.dx = 1e-6, true),
+        ("dx", |c| c.dx = 0.0, false),
+        ("dx", |c| c.dx = f64::INFINITY, false),
+        ("depth", |c| c.depth = 0.01, true),
+        ("depth", |c| c.depth = 0.0, false),
+        ("depth", |c| c.depth = -1.0, false),
+        ("gravity", |c| c.gravity = 0.0, false),
+        ("gravity", |c| c.gravity = f64::INFINITY, false),
+        ("density", |c| c.density = 0.0, false),
+        ("density", |c| c.density = f64::NAN, false),
+        ("density", |c| c.density = f64::INFINITY, false),
+        ("choppiness", |c| c.choppiness = -2.0, true),
+        ("choppiness", |c| c.choppiness = f64::INFINITY, false),
+        ("damping", |c| (c.damping.sigma_max, c.damping.width_cells) = (0.0, 32), true),
+        ("damping", |c| c.damping.sigma_max = -1e-9, false),
+        ("damping", |c| c.damping.sigma_max = f64::NAN, false),
+        ("damping", |c| c.damping.width_cells = 33, false),
+        ("foam", |c| (c.foam.gain, c.foam.diffusion, c.foam.threshold) = (0.0, 0.0, -5.0), true),
+        ("foam", |c| c.foam.gain = -1e-3, false),
+        ("foam", |c| c.foam.decay_s = 0.0, false),
+        ("foam", |c| c.foam.decay_s = 1e-6, true),
+        ("foam", |c| c.foam.diffusion = -1e-3, false),
+        ("foam", |c| c.foam.threshold = f32::NAN, false),
+        ("foam", |c| c.foam.gain = f32::INFINITY, false),
+    ];
+    assert_eq!(base.validate(), Ok(()));
+    for (field, edit, ok) in cases {
+        let mut c = base;
+        edit(&mut c);
+        match c.validate() {
+            Ok(()) => assert!(ok, "{c:?} passed"),
+            Err(EwaveError::InvalidConfig(why)) => {
+                assert!(!ok, "{c:?} failed: {why}");
+                assert!(why.starts_with(field), "{c:?}: {why} does not name {field}");
+            }
+            Err(e) => panic!("{c:?}: {e}"),
+        }
+    }
+    let cfg = EwaveConfig { dx: 0.75, ..EwaveConfig::new(128, 1.0) };
+    let s = EwaveSolver::new(cfg, [3, -4]).expect("a valid config");
+    assert_eq!((s.n(), s.dx(), *s.config(), s.origin()), (128, 0.75, cfg, [3, -4]));
+    // Cell (i, j) is world cell origin + (i, j), of 0.75 m.
+    assert_eq!(s.cell_position(0, 0), [2.25, -3.0]);
+    assert_eq!(s.cell_position(2, 5), [3.75, 0.75]);
+    assert_eq!(s.cell_position(127, 1), [97.5, -2.25]);
+}
+
 /// `recentre` moves by whole cells: new cell (i, j) holds old (i + sx, j + sy),
 /// the exposed strip is zero, the origin follows, extreme shifts clear all.
 #[test]
