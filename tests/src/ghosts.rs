@@ -18,7 +18,7 @@ use std::time::Duration;
 use anyhow::Context;
 use serde_json::{json, Value};
 
-use crate::server_proc::ServerProc;
+use crate::server_proc::{beside, ServerProc};
 
 /// How `swell-report ghosts` runs.
 #[derive(clap::Args, Debug, Clone)]
@@ -122,14 +122,6 @@ pub fn run_once(server_bin: &Path, exe: &Path, a: &GhostsArgs, dir: &Path) -> an
         "tick_cpu_mean_during_ms": median(during_cpu),
         "ratio": ratio,
     }))
-}
-
-/// A binary beside this one.
-fn beside(name: &str) -> anyhow::Result<PathBuf> {
-    let exe = std::env::current_exe()?;
-    let path = exe.parent().context("no folder")?.join(format!("{name}{}", std::env::consts::EXE_SUFFIX));
-    anyhow::ensure!(path.exists(), "{} not found (build it, or pass --server)", path.display());
-    Ok(path)
 }
 
 /// `swell-report ghosts`: `--runs` runs, each printed to stderr as it ends; the summary.

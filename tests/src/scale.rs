@@ -27,7 +27,7 @@ use anyhow::Context;
 use serde_json::{json, Value};
 use swell_shared::hash::mix64;
 
-use crate::server_proc::ServerProc;
+use crate::server_proc::{beside, ServerProc};
 
 /// What `swell-report scale` runs.
 #[derive(clap::Args, Debug, Clone)]
@@ -127,14 +127,6 @@ pub fn write_fleet_scene(a: &FleetSceneArgs) -> anyhow::Result<Value> {
     let text = fleet_scene(&base, a.ships, a.side_m)?;
     std::fs::write(&a.out, &text).with_context(|| format!("writing {}", a.out.display()))?;
     Ok(json!({"scene": a.out, "ships": a.ships, "side_m": a.side_m, "bytes": text.len()}))
-}
-
-/// A binary beside this one.
-fn beside(name: &str) -> anyhow::Result<PathBuf> {
-    let exe = std::env::current_exe()?;
-    let path = exe.parent().context("no folder")?.join(format!("{name}{}", std::env::consts::EXE_SUFFIX));
-    anyhow::ensure!(path.exists(), "{} not found (build it, or pass its path)", path.display());
-    Ok(path)
 }
 
 /// Tick figures of the status lines whose `clients` is `clients` (all of them if `None`),

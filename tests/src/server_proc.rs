@@ -87,6 +87,15 @@ impl ServerProc {
     }
 }
 
+/// A binary beside the running one (cargo puts a workspace's binaries together), or an
+/// error that says to build it or pass its path.
+pub fn beside(name: &str) -> anyhow::Result<PathBuf> {
+    let exe = std::env::current_exe()?;
+    let path = exe.parent().context("no folder")?.join(format!("{name}{}", std::env::consts::EXE_SUFFIX));
+    anyhow::ensure!(path.exists(), "{} not found (build it, or pass its path)", path.display());
+    Ok(path)
+}
+
 /// Resident memory of process `pid`, KiB.
 pub fn rss_kb(pid: u32) -> Option<u64> {
     let s = std::fs::read_to_string(format!("/proc/{pid}/status")).ok()?;

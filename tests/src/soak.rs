@@ -18,7 +18,7 @@ use swell_server::{frame, tls};
 use swell_shared::net::codec;
 use swell_shared::net::protocol::{ClientHello, ClientMessage, Fire, Input, ServerMessage, PROTOCOL_VERSION};
 
-use crate::server_proc::{rss_kb, ServerProc};
+use crate::server_proc::{beside, rss_kb, ServerProc};
 
 /// How the soak runs.
 #[derive(clap::Args, Debug, Clone)]
@@ -165,10 +165,7 @@ pub(crate) fn percentile(mut v: Vec<f64>, p: f64) -> Option<f64> {
 /// Runs the soak; its figures as JSON.
 pub fn run(args: &SoakArgs) -> anyhow::Result<Value> {
     let minutes = args.minutes.clamp(0.05, 24.0 * 60.0);
-    let bin = match &args.server {
-        Some(p) => p.clone(),
-        None => std::env::current_exe()?.with_file_name(format!("swell-server{}", std::env::consts::EXE_SUFFIX)),
-    };
+    let bin = args.server.clone().map_or_else(|| beside("swell-server"), Ok)?;
     let dir = std::env::temp_dir().join(format!("swell-soak-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir)?;

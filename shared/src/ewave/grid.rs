@@ -59,4 +59,39 @@ mod tests {
             }
         }
     }
+
+    /// Three shifts of a 3 x 3 grid, the expected grids written out by hand (the test above
+    /// derives each cell with the same inside-the-grid test the code uses).
+    #[test]
+    fn small_shifts_written_out() {
+        #[rustfmt::skip]
+        let old = [
+            1.0, 2.0, 3.0,
+            4.0, 5.0, 6.0,
+            7.0, 8.0, 9.0,
+        ];
+        #[rustfmt::skip]
+        let cases: [((i128, i128), [f64; 9]); 3] = [
+            ((1, -1), [
+                0.0, 0.0, 0.0,
+                2.0, 3.0, 0.0,
+                5.0, 6.0, 0.0,
+            ]),
+            ((-1, 0), [
+                0.0, 1.0, 2.0,
+                0.0, 4.0, 5.0,
+                0.0, 7.0, 8.0,
+            ]),
+            ((0, 2), [
+                7.0, 8.0, 9.0,
+                0.0, 0.0, 0.0,
+                0.0, 0.0, 0.0,
+            ]),
+        ];
+        for ((sx, sy), want) in cases {
+            let mut f = old.to_vec();
+            shift_field(&mut f, 3, sx, sy);
+            assert_eq!(f, want, "shift ({sx}, {sy})");
+        }
+    }
 }
