@@ -88,11 +88,16 @@ impl Rig {
 
     /// A connection from `ip` through the core's admission, its handshake done.
     fn connect_from(&mut self, ip: IpAddr) -> Option<ClientId> {
+        self.connect_sized(ip, 1200)
+    }
+
+    /// A connection from `ip` whose datagrams hold at most `max_datagram` bytes.
+    fn connect_sized(&mut self, ip: IpAddr, max_datagram: usize) -> Option<ClientId> {
         let remote = SocketAddr::new(ip, 40_000 + (self.next % 20_000) as u16);
         self.next += 1;
         match self.core.admit(self.now, remote, true) {
             Admission::Accept(client) => {
-                self.handle(Input::Connected { client, remote, max_datagram: 1200 });
+                self.handle(Input::Connected { client, remote, max_datagram });
                 Some(client)
             }
             _ => None,
@@ -216,6 +221,51 @@ fn snapshots_wait_for_the_first_datagram() {
         rig.tick();
     }
     assert_eq!(snapshots(&rig), 5);
+}
+
+/// No datagram to a connection is larger than it takes: the byte budget bounds the ships,
+/// and a connection too small for even the snapshot's frame gets none, while one of the
+/// usual size gets one every tick.
+#[test]
+fn a_snapshot_fits_the_connections_datagram_size() {
+    let mut rig = Rig::new(&scene(), OnDisconnect::Remove, Limits::default());
+    let sizes = [8usize, 24, 48, 96, 1200];
+    let clients: Vec<(ClientId, usize)> = sizes
+        .iter()
+        .enumerate()
+        .map(|(i, &size)| {
+            let ip = IpAddr::V4(Ipv4Addr::new(10, 9, 0, i as u8 + 1));
+            (rig.connect_sized(ip, size).expect("admitted"), size)
+        })
+        .collect();
+    for &(c, _) in &clients {
+        rig.hello(c, None);
+    }
+    rig.tick();
+    for &(c, _) in &clients {
+        rig.welcome(c).expect("welcomed");
+        rig.ping(c);
+    }
+    rig.out.clear();
+    for _ in 0..5 {
+        rig.tick();
+    }
+    for &(c, size) in &clients {
+        let sent: Vec<usize> = rig
+            .out
+            .iter()
+            .filter_map(|o| match o {
+                Output::Datagram { client, bytes } if *client == c => Some(bytes.len()),
+                _ => None,
+            })
+            .collect();
+        assert!(sent.iter().all(|&n| n <= size), "datagrams of {sent:?} bytes to a connection of {size}");
+        match size {
+            8 => assert!(sent.is_empty(), "{sent:?} to a connection smaller than a frame"),
+            1200 => assert_eq!(sent.len(), 5, "one snapshot a tick"),
+            _ => {}
+        }
+    }
 }
 
 #[test]

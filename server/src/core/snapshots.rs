@@ -216,3 +216,84 @@ impl Server {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use swell_shared::buoyancy::{SailParams, Wind};
+    use swell_shared::net::packed::OwnPredictions;
+    use swell_shared::net::protocol::ShipState;
+
+    fn ship(id: u32, x: f64) -> ShipState {
+        ShipState {
+            id,
+            position: [x, 0.0, 0.0],
+            velocity: [2.0, 0.0, 0.0],
+            heading: 0.0,
+            pitch: 0.0,
+            roll: 0.0,
+            sea_height_m: 0.0,
+        }
+    }
+
+    /// Whatever the order of the calls, a shared prediction is the one the client would have
+    /// made itself: a call at another time, under another model, of a baseline of an age the
+    /// tick does not share (0, 9, from the future), of a ship not in the frame, or of another
+    /// state at the same tick than the one cached, is predicted afresh and never returns or
+    /// leaves behind a prediction made of other arguments. Each case comes twice, with two
+    /// different values, so that a cache keyed on too little would answer the second with
+    /// the first.
+    #[test]
+    fn a_shared_prediction_is_the_clients_own() {
+        let ships = [ship(4, 0.0), ship(9, 300.0)];
+        let (tick, time_us) = (100u64, 10_000_000i64);
+        let frame = Frame::new(tick as i64, tick, time_us, &ships, 1_000.0);
+        let model = Model { params: SailParams::default(), wind: Wind { speed: 9.0, dir: 0.4 } };
+        let windier = |speed: f64| Model { wind: Wind { speed, ..model.wind }, ..model };
+        let code = |x: i64| SailCode { x, y: -50, heading: 900, speed: 1_024, helm: 10, sail: 200 };
+        let mut slots = PredictionSlots::default();
+        // A row left from a larger frame: `empty` must clear it.
+        slots.empty(3)[0][0].set((99, 9_900_000, code(1), code(2))).unwrap();
+        let shared = TickPredictions { frame: &frame, tick, time_us, model, slots: slots.empty(ships.len()) };
+        let base_time = |t: u64| time_us - (tick - t.min(tick)) as i64 * 100_000;
+        let mut calls = Vec::new();
+        for (id, age) in [(4u32, 2u64), (9, 1), (9, 8)] {
+            let t = tick - age;
+            calls.extend([
+                (id, t, base_time(t), code(100), time_us + 100_000, model),
+                (id, t, base_time(t), code(100), time_us + 300_000, model),
+                (id, t, base_time(t), code(100), time_us, windier(2.0)),
+                (id, t, base_time(t), code(100), time_us, windier(25.0)),
+                (id, t, base_time(t), code(100), time_us, model),
+                (id, t, base_time(t), code(100), time_us, model),
+                (id, t, base_time(t), code(700), time_us, model),
+                (id, t, base_time(t) + 5, code(100), time_us, model),
+            ]);
+        }
+        for t in [tick, tick + 3, tick - 9, tick - 40] {
+            calls.extend([
+                (4, t, base_time(t), code(100), time_us, model),
+                (4, t, base_time(t), code(300), time_us, model),
+            ]);
+        }
+        calls.extend([
+            (77, tick - 2, base_time(tick - 2), code(100), time_us, model),
+            (77, tick - 2, base_time(tick - 2), code(900), time_us, model),
+        ]);
+        // The case tests what it says: the two calls of each pair predict different states.
+        for pair in calls.chunks(2) {
+            let [a, b] =
+                [pair[0], pair[1]].map(|(id, t, at, base, to, m)| OwnPredictions.predict(id, t, at, &base, to, &m));
+            assert!(a != b || pair[0] == pair[1], "a pair that predicts the same: {pair:?}");
+        }
+        for (i, (id, t, at, base, to, m)) in calls.into_iter().enumerate() {
+            let got = shared.predict(id, t, at, &base, to, &m);
+            let own = OwnPredictions.predict(id, t, at, &base, to, &m);
+            assert_eq!(got, own, "call {i}: ship {id}, baseline tick {t} at {at} us, to {to} us");
+        }
+        // The calls at the tick's own time and model filled the slots of their ages.
+        let filled = |i: usize, age: usize| shared.slots[i][age - 1].get().is_some();
+        assert!(filled(0, 2) && filled(1, 1) && filled(1, 8), "the shared predictions were not kept");
+        assert!(!filled(0, 1), "the stale row from the larger frame survived");
+    }
+}

@@ -116,9 +116,32 @@ mod tests {
             !t.is_retired(first, WorldTime::from_micros(now.as_micros() + RETIRED_FOR_US)),
             "remembered for a while"
         );
+        let other = t.rotate(5, now);
+        assert_eq!((t.token_of(3), t.token_of(5), t.token_of(4)), (Some(second), Some(other), None));
+        assert_eq!(t.by_ship(), BTreeMap::from([(3, second), (5, other)]));
         t.remove_ship(3);
         assert_eq!(t.ship_of(second), None);
+        assert_eq!((t.token_of(3), t.by_ship()), (None, BTreeMap::from([(5, other)])));
         // Two servers with other secrets give other tokens.
         assert_ne!(Tokens::new(&[8; 32]).rotate(3, now), first);
+    }
+
+    /// At most [`MAX_RETIRED`] retired tokens are remembered: a resume with the table full
+    /// forgets the one that would have expired first, and keeps the rest.
+    #[test]
+    fn the_retired_tokens_are_bounded_and_the_oldest_goes_first() {
+        let now = WorldTime::from_micros(1_000);
+        let mut t = Tokens::new(&[9; 32]);
+        // A full table, every entry still remembered; token 0 would expire first.
+        for i in 0..MAX_RETIRED as u64 {
+            t.retired.insert(1_000_000 + i, WorldTime::from_micros(5_000 + i as i64));
+        }
+        let first = t.rotate(3, now);
+        assert_eq!(t.retired.len(), MAX_RETIRED, "a rotation with no old token retires nothing");
+        t.rotate(3, now);
+        assert_eq!(t.retired.len(), MAX_RETIRED, "one retired in, the oldest out");
+        assert!(t.is_retired(first, now), "the token just retired is remembered");
+        assert!(!t.retired.contains_key(&1_000_000), "the entry that would expire first was kept");
+        assert!(t.retired.contains_key(&1_000_001), "more than the oldest went");
     }
 }
