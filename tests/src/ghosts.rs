@@ -51,9 +51,8 @@ const CALM_AFTER: Duration = Duration::from_millis(3500);
 /// Most runs.
 pub const MAX_RUNS: usize = 100;
 
-fn median(mut v: Vec<f64>) -> Option<f64> {
-    v.sort_by(f64::total_cmp);
-    v.get(v.len() / 2).copied()
+fn median(v: Vec<f64>) -> Option<f64> {
+    crate::soak::percentile(v, 0.5)
 }
 
 fn ships(line: &Value) -> usize {

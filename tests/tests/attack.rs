@@ -114,16 +114,17 @@ fn a_stream_sink_is_refused_and_costs_little_memory() {
 #[test]
 fn ghosts_leave_the_world_as_it_was() {
     let _one = serial();
-    let out = Command::new(util::bin("swell-report"))
-        .args(["ghosts", "--runs", "1", "--server"])
-        .arg(util::bin("swell-server"))
-        .arg("--scene")
-        .arg(util::scene("open_ocean"))
-        .output()
-        .expect("swell-report ghosts");
-    let text = String::from_utf8_lossy(&out.stdout).into_owned();
-    assert!(out.status.success(), "{text}\n{}", String::from_utf8_lossy(&out.stderr));
-    let r: Value = serde_json::from_str(text.lines().last().expect("a JSON line")).expect("JSON");
+    let r = result(
+        Command::new(util::bin("swell-report"))
+            .args(["ghosts", "--runs", "1", "--server"])
+            .arg(util::bin("swell-server"))
+            .arg("--scene")
+            .arg(util::scene("open_ocean"))
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .expect("swell-report ghosts"),
+    );
     let run = &r["runs"][0];
     println!("ghosts: {run}");
     assert_eq!(f(&run["attack"], "cycles"), 2000.0, "{run}");
@@ -204,16 +205,17 @@ fn paired_hellos_with_one_token_resume_once_each_round() {
 #[test]
 fn a_short_soak_conserves_ships() {
     let _one = serial();
-    let out = Command::new(util::bin("swell-report"))
-        .args(["soak", "--minutes", "0.5", "--players", "8", "--server"])
-        .arg(util::bin("swell-server"))
-        .arg("--scene")
-        .arg(util::scene("open_ocean"))
-        .output()
-        .expect("soak");
-    let text = String::from_utf8_lossy(&out.stdout).into_owned();
-    assert!(out.status.success(), "{text}\n{}", String::from_utf8_lossy(&out.stderr));
-    let r: Value = serde_json::from_str(text.lines().last().unwrap()).unwrap();
+    let r = result(
+        Command::new(util::bin("swell-report"))
+            .args(["soak", "--minutes", "0.5", "--players", "8", "--server"])
+            .arg(util::bin("swell-server"))
+            .arg("--scene")
+            .arg(util::scene("open_ocean"))
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .expect("soak"),
+    );
     println!("soak: {r}");
     assert_eq!(r["ships_conserved"], true, "{r}");
     assert!(f(&r, "joined") >= 16.0, "{r}");

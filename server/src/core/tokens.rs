@@ -132,7 +132,7 @@ mod tests {
     fn the_retired_tokens_are_bounded_and_the_oldest_goes_first() {
         let now = WorldTime::from_micros(1_000);
         let mut t = Tokens::new(&[9; 32]);
-        // A full table, every entry still remembered; token 0 would expire first.
+        // A full table, every entry still remembered; token 1,000,000 would expire first.
         for i in 0..MAX_RETIRED as u64 {
             t.retired.insert(1_000_000 + i, WorldTime::from_micros(5_000 + i as i64));
         }
