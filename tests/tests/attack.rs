@@ -57,6 +57,22 @@ fn result(child: Child) -> Value {
     serde_json::from_str(last).expect("JSON")
 }
 
+/// `swell-report ARGS --server <the workspace's> --scene <the open ocean>`: its last JSON line.
+fn report_on_open_ocean(args: &[&str]) -> Value {
+    result(
+        Command::new(util::bin("swell-report"))
+            .args(args)
+            .arg("--server")
+            .arg(util::bin("swell-server"))
+            .arg("--scene")
+            .arg(util::scene("open_ocean"))
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .expect("start swell-report"),
+    )
+}
+
 fn f(v: &Value, k: &str) -> f64 {
     v[k].as_f64().unwrap_or_else(|| panic!("{k} missing in {v}"))
 }
@@ -114,17 +130,7 @@ fn a_stream_sink_is_refused_and_costs_little_memory() {
 #[test]
 fn ghosts_leave_the_world_as_it_was() {
     let _one = serial();
-    let r = result(
-        Command::new(util::bin("swell-report"))
-            .args(["ghosts", "--runs", "1", "--server"])
-            .arg(util::bin("swell-server"))
-            .arg("--scene")
-            .arg(util::scene("open_ocean"))
-            .stdout(Stdio::piped())
-            .stderr(Stdio::piped())
-            .spawn()
-            .expect("swell-report ghosts"),
-    );
+    let r = report_on_open_ocean(&["ghosts", "--runs", "1"]);
     let run = &r["runs"][0];
     println!("ghosts: {run}");
     assert_eq!(f(&run["attack"], "cycles"), 2000.0, "{run}");
@@ -205,17 +211,7 @@ fn paired_hellos_with_one_token_resume_once_each_round() {
 #[test]
 fn a_short_soak_conserves_ships() {
     let _one = serial();
-    let r = result(
-        Command::new(util::bin("swell-report"))
-            .args(["soak", "--minutes", "0.5", "--players", "8", "--server"])
-            .arg(util::bin("swell-server"))
-            .arg("--scene")
-            .arg(util::scene("open_ocean"))
-            .stdout(Stdio::piped())
-            .stderr(Stdio::piped())
-            .spawn()
-            .expect("soak"),
-    );
+    let r = report_on_open_ocean(&["soak", "--minutes", "0.5", "--players", "8"]);
     println!("soak: {r}");
     assert_eq!(r["ships_conserved"], true, "{r}");
     assert!(f(&r, "joined") >= 16.0, "{r}");
