@@ -12,7 +12,7 @@ use crate::bindings::{self, Slot};
 use crate::gpu::{Gpu, GpuCounters, GpuSea};
 use crate::interactive::{InteractiveWaves, LayerOptions, MAX_REGIONS};
 use crate::ships::{ShipDraw, ShipLayer};
-use crate::sky::{sky_uniform, turbidity_for_wind, SkyUniform};
+use crate::sky::{cloud_cover_for_wind, sky_uniform, turbidity_for_wind, SkyUniform};
 use crate::sprays::{SprayLayer, SprayStep};
 use crate::timing::PassTimer;
 
@@ -128,6 +128,8 @@ pub struct SeaRenderer {
     wind: (f32, f32),
     /// Turbidity of the air (from the wind: a gale's haze).
     turbidity: f64,
+    /// Cloud cover (from the wind: a gale's overcast).
+    cloud: f64,
     depth: wgpu::TextureView,
     size: (u32, u32),
     uniform: FrameUniform,
@@ -278,6 +280,7 @@ impl SeaRenderer {
             proj_scale: [1.0, 1.0],
             wind: wind_of(world),
             turbidity: turbidity_for_wind(f64::from(wind_of(world).1)),
+            cloud: cloud_cover_for_wind(f64::from(wind_of(world).1)),
             depth,
             size,
             uniform,
@@ -303,6 +306,7 @@ impl SeaRenderer {
         self.sprays_enabled = plan.spray;
         self.wind = wind_of(world);
         self.turbidity = turbidity_for_wind(f64::from(self.wind.1));
+        self.cloud = cloud_cover_for_wind(f64::from(self.wind.1));
         self.queue().write_buffer(&self.frame, 0, bytemuck::bytes_of(&self.uniform));
         self.last_time = None;
         Ok(())
@@ -361,7 +365,7 @@ impl SeaRenderer {
         u.view_proj = vp.to_cols_array_2d();
         u.inv_view_proj = vp.inverse().to_cols_array_2d();
         u.camera = [eye.x, eye.y, eye.z, (view.fov_y / h) as f32];
-        u.sky = sky_uniform(view.sun_elevation, self.turbidity);
+        u.sky = sky_uniform(view.sun_elevation, self.turbidity, self.cloud);
         u.sun_dir = [sun[0], sun[1], sun[2], 1.0];
         // The grid's wedge covers the view, and widens to a full circle as the camera looks
         // down (the ground under a steep view reaches behind the camera's heading).

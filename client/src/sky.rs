@@ -17,6 +17,13 @@
 //!   (5.8, 13.5, 33.1) 1e-6 /m plus aerosols `2e-5 (T - 1)` /m (a visibility of about 50 km at
 //!   `T = 2.5`).
 //!
+//! - Cloud: a gale's sky is overcast. A cloud cover `c` (from the wind) blends the clear sky
+//!   toward the CIE standard overcast sky (Moon and Spencer 1942, CIE 1955), grey with
+//!   luminance `Lz (1 + 2 cos theta) / 3`, and dims the direct sun by `1 - c`. The overcast
+//!   deck lets through [`OVERCAST_TRANSMITTANCE`] of the clear sky's global horizontal
+//!   illuminance (sun and sky, integrated here), and the distribution's horizontal
+//!   illuminance is `7 pi / 9 Lz`, which fixes `Lz`.
+//!
 //! The model is fitted for the sun above the horizon; below 0.5 degrees its elevation is held
 //! there and the sky fades over civil twilight (to -6 degrees) to a night floor, so dawn and
 //! dusk stay continuous. Units: kcd/m^2 (luminance) and klux (illuminance) times
@@ -29,6 +36,11 @@ pub const SKY_UNITS: f64 = 0.05;
 /// Cosine of the sun disk's angular radius (0.267 degrees, drawn at 1.5 times).
 const SUN_DISK_COS: f64 = 0.999_976;
 
+/// Fraction of the clear sky's global horizontal illuminance that a full overcast lets
+/// through as diffuse light: a thick deck of low cloud (this project's choice; measured cloud
+/// modification factors of overcast skies lie between about 0.2 and 0.4).
+pub const OVERCAST_TRANSMITTANCE: f64 = 0.3;
+
 /// The sky uniform (`Sky` in `shaders/common/frame.wgsl`).
 #[repr(C)]
 #[derive(Debug, Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
@@ -37,11 +49,12 @@ pub struct SkyUniform {
     pub perez: [[f32; 4]; 5],
     /// Zenith Y (renderer units), x, y; F(0, theta_s) of Y.
     pub zenith: [f32; 4],
-    /// F(0, theta_s) of x and y; the twilight fade; unused.
+    /// F(0, theta_s) of x and y; the twilight fade; the cloud cover (0 clear, 1 overcast).
     pub norm: [f32; 4],
     /// Sun irradiance (rgb, renderer units); cos of the disk's radius.
     pub sun: [f32; 4],
-    /// Extinction of the air at sea level (rgb, 1/m); unused.
+    /// Extinction of the air at sea level (rgb, 1/m); the overcast sky's zenith luminance
+    /// (renderer units).
     pub extinction: [f32; 4],
 }
 
@@ -101,9 +114,42 @@ pub fn turbidity_for_wind(wind_mps: f64) -> f64 {
     2.5 + 4.5 * ((wind_mps - 10.0) / 15.0).clamp(0.0, 1.0)
 }
 
+/// Cloud cover over a sea of wind speed `wind_mps`: clear up to 15 m/s, then rising smoothly
+/// to 0.85 at 25 m/s and above (a gale's overcast, broken where the sun shows through).
+pub fn cloud_cover_for_wind(wind_mps: f64) -> f64 {
+    if !wind_mps.is_finite() {
+        return 0.0;
+    }
+    let s = ((wind_mps - 15.0) / 10.0).clamp(0.0, 1.0);
+    0.85 * s * s * (3.0 - 2.0 * s)
+}
+
+/// Global horizontal illuminance (klux) of the clear sky of Perez coefficients `p` (luminance
+/// channel) and zenith luminance `yz` (kcd/m^2) for a sun at zenith angle `theta_s`, plus the
+/// direct sun's `sun_klux` on its disk's normal: the sky's part by the midpoint rule over the
+/// hemisphere (64 x 128 cells).
+fn clear_horizontal_illuminance(p: [f64; 5], yz: f64, theta_s: f64, sun_klux: f64) -> f64 {
+    let (nt, np) = (64, 128);
+    let (dt, dp) = (std::f64::consts::FRAC_PI_2 / nt as f64, std::f64::consts::TAU / np as f64);
+    let norm = perez_f(p, 1.0, theta_s);
+    let sun = [theta_s.sin(), 0.0, theta_s.cos()];
+    let mut sky = 0.0;
+    for i in 0..nt {
+        let theta = (i as f64 + 0.5) * dt;
+        let (st, ct) = theta.sin_cos();
+        for j in 0..np {
+            let phi = (j as f64 + 0.5) * dp;
+            let cos_gamma = (st * phi.cos() * sun[0] + ct * sun[2]).clamp(-1.0, 1.0);
+            sky += yz * perez_f(p, ct, cos_gamma.acos()) / norm * ct * st * dt * dp;
+        }
+    }
+    sky + sun_klux * theta_s.cos().max(0.0)
+}
+
 /// The sky uniform for a sun `elevation` rad above the horizon at turbidity `t` (clamped to
-/// the model's range, 1.7 to 10).
-pub fn sky_uniform(elevation: f64, t: f64) -> SkyUniform {
+/// the model's range, 1.7 to 10) under a cloud cover `cloud` (0 clear to 1 overcast).
+pub fn sky_uniform(elevation: f64, t: f64, cloud: f64) -> SkyUniform {
+    let cloud = if cloud.is_finite() { cloud.clamp(0.0, 1.0) } else { 0.0 };
     let t = if t.is_finite() { t.clamp(1.7, 10.0) } else { 2.5 };
     let elevation = if elevation.is_finite() { elevation } else { 0.5 };
     let held = elevation.max(0.5f64.to_radians());
@@ -118,7 +164,12 @@ pub fn sky_uniform(elevation: f64, t: f64) -> SkyUniform {
     let fade = 0.01 + 0.99 * s * s * (3.0 - 2.0 * s);
     let tr = sun_transmittance(t, elevation);
     let up = if deg > -0.27 { ((deg + 0.27) / 0.54).clamp(0.0, 1.0) } else { 0.0 };
-    let sun = tr.map(|x| (127.0 * x * up * SKY_UNITS) as f32);
+    let sun = tr.map(|x| (127.0 * x * up * (1.0 - cloud) * SKY_UNITS) as f32);
+    // The overcast's zenith luminance: a fraction of the clear sky's light (the green channel's
+    // sun for the luminance), spread as the CIE overcast distribution, whose horizontal
+    // illuminance is 7 pi / 9 of its zenith luminance; dimmed over twilight like the clear sky.
+    let clear = clear_horizontal_illuminance(channel(0), z[0].max(0.0), theta_s, 127.0 * tr[1] * up);
+    let overcast_zenith = OVERCAST_TRANSMITTANCE * clear * 9.0 / (7.0 * std::f64::consts::PI);
     let rayleigh = [5.8e-6, 13.5e-6, 33.1e-6];
     let aerosol = 2e-5 * (t - 1.0);
     let mut perez4 = [[0.0f32; 4]; 5];
@@ -128,13 +179,13 @@ pub fn sky_uniform(elevation: f64, t: f64) -> SkyUniform {
     SkyUniform {
         perez: perez4,
         zenith: [(z[0].max(0.0) * SKY_UNITS) as f32, z[1] as f32, z[2] as f32, norm(0) as f32],
-        norm: [norm(1) as f32, norm(2) as f32, fade as f32, 0.0],
+        norm: [norm(1) as f32, norm(2) as f32, fade as f32, cloud as f32],
         sun: [sun[0], sun[1], sun[2], SUN_DISK_COS as f32],
         extinction: [
             (rayleigh[0] + aerosol) as f32,
             (rayleigh[1] + aerosol) as f32,
             (rayleigh[2] + aerosol) as f32,
-            0.0,
+            (overcast_zenith * SKY_UNITS) as f32,
         ],
     }
 }
@@ -159,10 +210,57 @@ mod tests {
         assert!(noon.iter().all(|t| (0.6..0.95).contains(t)), "{noon:?}");
         assert!(dusk[2] / dusk[0] < 0.5 * noon[2] / noon[0], "dusk {dusk:?} noon {noon:?}");
         // Below the horizon: no sun, a faint sky; NaN input does not leak.
-        let night = sky_uniform(-10f64.to_radians(), 2.5);
+        let night = sky_uniform(-10f64.to_radians(), 2.5, 0.0);
         assert_eq!(night.sun[..3], [0.0; 3]);
         assert!(night.norm[2] < 0.02);
-        let bad = sky_uniform(f64::NAN, f64::NAN);
+        let bad = sky_uniform(f64::NAN, f64::NAN, f64::NAN);
         assert!(bytemuck::cast_slice::<_, f32>(&[bad]).iter().all(|v| v.is_finite()));
+    }
+
+    /// The overcast lets through its share of the clear sky's light, as grey sky and no sun:
+    /// both skies integrated over the hemisphere here from the uniform, as the shader reads it
+    /// (a Fibonacci lattice of 20,000 directions, not the module's quadrature), at three sun
+    /// elevations; and the cover follows the wind.
+    #[test]
+    fn the_overcast_lets_through_its_share_of_the_clear_sky() {
+        let n = 20_000;
+        let golden = std::f64::consts::PI * (3.0 - 5f64.sqrt());
+        for deg in [10.0f64, 30.0, 60.0] {
+            let e = deg.to_radians();
+            let (clear, overcast) = (sky_uniform(e, 2.5, 0.0), sky_uniform(e, 2.5, 1.0));
+            let sun = [e.cos(), 0.0, e.sin()];
+            let perez = |k: usize| std::array::from_fn(|i| f64::from(clear.perez[i][k]));
+            let (yz, norm) = (f64::from(clear.zenith[0]), f64::from(clear.zenith[3]));
+            let (mut e_clear, mut e_overcast) = (0.0, 0.0);
+            for i in 0..n {
+                // Equal-area cells of the upper hemisphere: cos theta uniform in (0, 1].
+                let ct = 1.0 - (i as f64 + 0.5) / n as f64;
+                let st = (1.0 - ct * ct).sqrt();
+                let phi = golden * i as f64;
+                let cos_gamma = (st * phi.cos() * sun[0] + st * phi.sin() * sun[1] + ct * sun[2]).clamp(-1.0, 1.0);
+                let d_omega = std::f64::consts::TAU / n as f64;
+                e_clear += yz * perez_f(perez(0), ct, cos_gamma.acos()) / norm * ct * d_omega;
+                e_overcast += f64::from(overcast.extinction[3]) * (1.0 + 2.0 * ct) / 3.0 * ct * d_omega;
+            }
+            e_clear += f64::from(clear.sun[1]) * e.sin();
+            let share = e_overcast / e_clear;
+            assert!(
+                (share - OVERCAST_TRANSMITTANCE).abs() < 0.005,
+                "{deg} degrees: overcast {e_overcast} of clear {e_clear}: {share}"
+            );
+            assert_eq!(overcast.sun[..3], [0.0; 3], "no direct sun under a full overcast");
+            assert_eq!((clear.norm[3], overcast.norm[3]), (0.0, 1.0));
+            let half = sky_uniform(e, 2.5, 0.5);
+            for c in 0..3 {
+                assert!((half.sun[c] - 0.5 * clear.sun[c]).abs() <= 1e-6 * clear.sun[c], "half cover halves the sun");
+            }
+        }
+        assert_eq!(cloud_cover_for_wind(10.0), 0.0);
+        assert_eq!(cloud_cover_for_wind(15.0), 0.0);
+        assert!((cloud_cover_for_wind(20.0) - 0.425).abs() < 1e-12);
+        assert_eq!(cloud_cover_for_wind(25.0), 0.85);
+        assert_eq!(cloud_cover_for_wind(40.0), 0.85);
+        assert_eq!(cloud_cover_for_wind(f64::NAN), 0.0);
+        assert!(bytemuck::cast_slice::<_, f32>(&[sky_uniform(0.3, 2.5, f64::INFINITY)]).iter().all(|v| v.is_finite()));
     }
 }

@@ -20,18 +20,19 @@ fn write_png(path: &Path, rgba: &[u8], w: u32, h: u32) {
     enc.write_header().unwrap().write_image_data(rgba).unwrap();
 }
 
-// What a golden frame may differ by. Re-rendered on this machine's lavapipe (Mesa's software
-// Vulkan, the CI driver), three goldens are the same to the bit and the explosion's and the
-// storm's differ by a few levels in a few pixels (`cargo test -p swell-client --test golden
-// -- --nocapture` prints each golden's three measures): mean 0.003, 2 pixels off, worst tile
-// 0.62. Twice that would leave no room for another CPU's rasteriser rounding (llvmpipe's code
-// depends on the CPU's vector width), which CI's machine may have and which has not been
-// measured; so the limits sit well above it and well below the changed pictures, each of
-// which fails two of the three measures by at least twice the limit (ship removed: mean 0.41,
-// 225 pixels off, tile 31.0; wake missing: 2.05, 991, 13.8; sun 5 degrees higher: 8.70, 0,
-// 13.9). A driver whose rounding differs more (another LLVM, a GPU) needs goldens of its own.
+// What a golden frame may differ by. Re-rendered on lavapipe (Mesa's software Vulkan, the CI
+// driver) on the machines this project has had, the goldens came back the same to the bit or
+// a few levels off in a few pixels (`cargo test -p swell-client --test golden -- --nocapture`
+// prints each golden's three measures): at most mean 0.003, 2 pixels off, worst tile 0.62 on
+// the machine that made them, and mean 0.015, 0 pixels off, worst tile 0.07 on the session
+// machine of 2026-12-24. Twice that would leave no room for another CPU's rasteriser rounding
+// (llvmpipe's code depends on the CPU's vector width), which CI's machine may have; so the
+// limits sit well above it and well below the changed pictures, each of which fails two of
+// the three measures by at least twice the limit (ship removed from the overcast storm: mean
+// 0.27, 157 pixels off, tile 20.1; wake missing: 2.05, 991, 13.8; sun 5 degrees higher: 9.63,
+// 0, 14.8). A driver whose rounding differs more (another LLVM, a GPU) needs goldens of its own.
 
-/// The whole frame's mean error per channel, 0-255 (measured: 0.003, explosion and storm).
+/// The whole frame's mean error per channel, 0-255 (measured: at most 0.015).
 const MAX_MEAN_ERROR: f64 = 0.2;
 /// The fraction of pixels off by more than `common::OFF_LEVEL` (measured: 2 pixels of the
 /// 57,600, the explosion; allowed: 30).
@@ -206,8 +207,8 @@ fn a_changed_picture_fails() {
 fn a_missing_ship_fails() {
     // The storm from the brigantine's deck without the galleon it looks at (a few hundred
     // of the 57,600 pixels; its wake goes with it): the whole-frame mean moves by little
-    // (measured: mean 0.41, under the whole-frame bound of 1.5 this test had before), the
-    // tiles over the hull do not (worst tile 31.0).
+    // (measured: mean 0.27, under the whole-frame bound of 1.5 this test had before), the
+    // tiles over the hull do not (worst tile 20.1).
     let text = std::fs::read_to_string(scene_file("storm")).unwrap();
     let first = text.find("\n[[ships]]").expect("the storm has ships");
     let second = first + 1 + text[first + 1..].find("\n[[ships]]").expect("two ships");
@@ -237,7 +238,7 @@ fn a_missing_wake_fails() {
 fn a_wrong_sky_fails() {
     // The storm from the deck with the sun 5 degrees higher (30 instead of 25): a brighter
     // sky and a changed light on the sea, yet no pixel off by more than `common::OFF_LEVEL`
-    // (measured: mean 8.7, 0 pixels off, worst tile 13.2); the mean and the tiles see it.
+    // (measured: mean 9.6, 0 pixels off, worst tile 14.8); the mean and the tiles see it.
     let (scene, extra) = golden("storm_deck");
     let at = extra.iter().position(|a| *a == "--sun-elevation-deg").expect("the storm golden sets the sun") + 1;
     let mut extra = extra.to_vec();

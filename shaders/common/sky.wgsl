@@ -24,8 +24,9 @@ fn xyy_to_rgb(x: f32, y: f32, lum: f32) -> vec3<f32> {
     return max(vec3<f32>(r, g, b), vec3<f32>(0.0));
 }
 
-// Sky radiance in direction `dir` (unit, z up), without the sun disk. Below the horizon the
-// sky's model is held at the horizon (the sea itself covers those directions).
+// Sky radiance in direction `dir` (unit, z up), without the sun disk: the clear sky blended
+// by the cloud cover toward the CIE overcast sky, grey, Lz (1 + 2 cos theta) / 3. Below the
+// horizon the sky's model is held at the horizon (the sea itself covers those directions).
 fn sky_radiance(dir: vec3<f32>) -> vec3<f32> {
     let sun = frame.sun_dir.xyz;
     let cos_theta = max(dir.z, 0.0);
@@ -36,7 +37,8 @@ fn sky_radiance(dir: vec3<f32>) -> vec3<f32> {
     let lum = z.x * f.x / z.w;
     let x = z.y * f.y / frame.sky.norm.x;
     let y = z.z * f.z / frame.sky.norm.y;
-    return xyy_to_rgb(x, y, lum) * frame.sky.norm.z;
+    let overcast = vec3<f32>(frame.sky.extinction.w * (1.0 + 2.0 * cos_theta) / 3.0);
+    return mix(xyy_to_rgb(x, y, lum), overcast, frame.sky.norm.w) * frame.sky.norm.z;
 }
 
 // The sun disk's radiance in direction `dir` (zero off the disk), limb-darkened.
