@@ -538,4 +538,246 @@ pub(crate) mod tests {
         let dir = (k as f64).atan2(m as f64);
         assert!(crate::sea::spectrum::wrap_angle(dir - world.spectra[0].wind_dir_rad).abs() < 0.5);
     }
+
+    /// Every field of every band equals the direct `f64` sum of the band's own modes at every
+    /// grid point (the oracle, `crate::sea::oracle`, with no packing, no transposes and no
+    /// `f32`), on a small lattice where each band's ring is cut by the lattice's edges; the
+    /// accessors read the fields they name; the displacement set's buffers are bit for bit the
+    /// first two of every field's; and a calm band's step gives zero fields.
+    #[test]
+    fn every_field_is_the_direct_sum_of_its_modes() {
+        let mut world = test_world();
+        world.bands.n = crate::sea::bands::BandSizes::All(32);
+        let t = WorldTime::from_secs_f64(777.25).unwrap();
+        let mut worst = [0.0f64; 8];
+        for spec in world.layout().unwrap() {
+            let n = spec.n;
+            let oracle = crate::sea::oracle::DirectSum::with_bands(&world, t, Some(&[spec.index])).unwrap();
+            let mut all = Cascade::with_fields(&world, spec, FieldSet::All);
+            let mut disp = Cascade::with_fields(&world, spec, FieldSet::Displacement);
+            assert_eq!((all.transforms(), disp.transforms(), disp.field_set()), (4, 2, FieldSet::Displacement));
+            assert!(FieldSet::All.has_detail() && !FieldSet::Displacement.has_detail());
+            let (mut fa, mut fd) = (all.new_fields(), disp.new_fields());
+            assert_eq!((fa.set(), fd.set()), (FieldSet::All, FieldSet::Displacement));
+            let mut ws = Workspace::new([&all, &disp]);
+            all.evaluate(t, &mut fa, &mut ws);
+            disp.evaluate(t, &mut fd, &mut ws);
+            let got = |i: usize| {
+                let (d, s, j) = (fa.displacement(i), fa.slope(i), fa.derivatives(i));
+                [d[0], d[1], d[2], s[0], s[1], j[0], j[1], j[2]]
+            };
+            let (mut rms, mut err) = ([0.0f64; 8], [0.0f64; 8]);
+            for iy in 0..n {
+                for ix in 0..n {
+                    let o = oracle.sample(ix as f64 * spec.dx(), iy as f64 * spec.dx());
+                    let want = [
+                        o.displacement[0],
+                        o.displacement[1],
+                        o.displacement[2],
+                        o.slope[0],
+                        o.slope[1],
+                        o.derivatives[0],
+                        o.derivatives[1],
+                        o.derivatives[2],
+                    ];
+                    let i = iy * n + ix;
+                    for f in 0..8 {
+                        rms[f] += want[f] * want[f];
+                        err[f] = err[f].max((f64::from(got(i)[f]) - want[f]).abs());
+                    }
+                    assert_eq!(fa.height(i), fa.displacement(i)[2]);
+                    let [jxx, jyy, jxy] = fa.derivatives(i);
+                    assert_eq!(fa.jacobian(i), (1.0 + jxx) * (1.0 + jyy) - jxy * jxy);
+                }
+            }
+            for f in 0..8 {
+                let rms = (rms[f] / (n * n) as f64).sqrt();
+                assert!(rms > 1e-6, "band {} field {f} has no waves (RMS {rms})", spec.index);
+                worst[f] = worst[f].max(err[f] / rms);
+            }
+            for j in 0..2 {
+                let bits = |f: &BandFields| {
+                    f.packed(j).iter().flat_map(|c| [c.re.to_bits(), c.im.to_bits()]).collect::<Vec<_>>()
+                };
+                assert_eq!(bits(&fa), bits(&fd), "band {}: transform {j} of the two sets", spec.index);
+            }
+            let mean = (0..n * n).map(|i| f64::from(fa.height(i))).sum::<f64>() / (n * n) as f64;
+            let var = (0..n * n).map(|i| (f64::from(fa.height(i)) - mean).powi(2)).sum::<f64>() / (n * n) as f64;
+            assert!(
+                (fa.height_variance() - var).abs() <= 1e-9 * var,
+                "band {}: variance {} against {var}",
+                spec.index,
+                fa.height_variance()
+            );
+            assert!(fa.all_finite() && !fa.all_zero());
+        }
+        let shown = worst.map(|w| format!("{w:.2e}"));
+        eprintln!("worst error of each field over the bands, of its RMS: {shown:?}");
+        // Measured: 3.6e-6 (dh/dx), 1e-6 or less for the other seven; allowed twice the worst.
+        assert!(
+            worst.iter().all(|&w| w < 8e-6),
+            "worst error of each field over the bands, of its RMS: {shown:?} (allowed 8e-6)"
+        );
+        // No wind: no mode, zero fields, and a field with a NaN is not finite.
+        let mut calm = world.clone();
+        calm.spectra[0].wind_speed_mps = 0.0;
+        let spec = calm.layout().unwrap()[0];
+        let mut c = Cascade::new(&calm, spec);
+        let mut f = c.new_fields();
+        f.packed_mut(0)[3] = Complex32::new(1.0, 0.0);
+        c.evaluate(t, &mut f, &mut Workspace::new([&c]));
+        assert!(f.all_zero() && f.all_finite() && c.active_pairs() == 0);
+        f.packed_mut(1)[5] = Complex32::new(f32::NAN, 0.0);
+        assert!(!f.all_finite() && !f.all_zero());
+        // A height field with a mean (which no sea has): the variance is about the mean.
+        for (i, v) in f.packed_mut(0).iter_mut().enumerate() {
+            *v = Complex32::new(2.0 + (i % 2) as f32, 7.0);
+        }
+        assert_eq!(f.height_variance(), 0.25);
+    }
+
+    /// A cascade holds every mode of its ring with energy once, as pairs `{k, -k}`: against a
+    /// count over the whole lattice, its pairs are half the modes with energy (each pair
+    /// counted at `k` and at `-k`), its expected variance their energies' sum, and its `Debug`
+    /// says so. In the second world a cos-2s spreading of `s = 1000` leaves the modes against
+    /// the wind with no energy at all (`cos^2000` underflows), so many pairs have one side only.
+    #[test]
+    fn the_pairs_are_every_mode_of_the_ring_once() {
+        let mut narrow = test_world();
+        narrow.spectra[0].spreading = Spreading::Cos2s { s: 1000.0, swell: 0.0 };
+        let mut one_sided = 0;
+        for (world, spec) in
+            [test_world(), narrow].iter().flat_map(|w| w.layout().unwrap().into_iter().map(move |s| (w, s)))
+        {
+            let c = Cascade::new(world, spec);
+            let energies = ModeEnergies::new(world, &spec);
+            let h = (spec.n / 2) as i32;
+            let (mut modes, mut sum) = (0, 0.0);
+            for m in -h..h {
+                for kn in -h..h {
+                    let (e, e_neg) = (energies.energy(m, kn), energies.energy(-m, -kn));
+                    if spec.contains(m, kn) && (e > 0.0 || e_neg > 0.0) {
+                        modes += 1;
+                        sum += e;
+                        one_sided += usize::from(e == 0.0);
+                    }
+                }
+            }
+            assert!(modes > 100, "band {}: {modes} modes", spec.index);
+            assert_eq!(2 * c.active_pairs(), modes, "band {}", spec.index);
+            let v = c.variance_expected();
+            assert!((v - sum).abs() <= 1e-12 * sum, "band {}: variance {v} against the lattice's {sum}", spec.index);
+            let shown = format!("{c:?}");
+            assert!(
+                shown.starts_with("Cascade") && shown.contains(&format!("active_pairs: {}", c.active_pairs())),
+                "{shown}"
+            );
+        }
+        assert!(one_sided > 100, "{one_sided} modes with energy on the other side only");
+    }
+
+    /// A step's result depends on nothing but the cascade and the time: not on what its
+    /// workspace held before (every buffer filled with NaN first), at sizes whose transforms
+    /// use their input as scratch (RustFFT's contract), where the second pass must clear the
+    /// columns of rows without modes itself; checked at 64 grid points of a 1024 band against
+    /// the oracle, every field.
+    #[test]
+    fn a_step_is_independent_of_its_workspaces_contents() {
+        let mut world = test_world();
+        world.bands.n = crate::sea::bands::BandSizes::All(1024);
+        let spec = world.layout().unwrap()[1];
+        let n = spec.n;
+        let t = WorldTime::from_secs_f64(31.5).unwrap();
+        let oracle = crate::sea::oracle::DirectSum::with_bands(&world, t, Some(&[spec.index])).unwrap();
+        for set in [FieldSet::All, FieldSet::Displacement] {
+            let mut c = Cascade::with_fields(&world, spec, set);
+            let (mut clean, mut dirty) = (c.new_fields(), c.new_fields());
+            c.evaluate(t, &mut clean, &mut Workspace::new([&c]));
+            let mut ws = Workspace::new([&c]);
+            let nan = Complex32::new(f32::NAN, f32::NAN);
+            for _ in 0..2 {
+                for buf in [&mut ws.block, &mut ws.inter, &mut ws.scratch] {
+                    buf.fill(nan);
+                }
+                c.evaluate(t, &mut dirty, &mut ws);
+            }
+            for j in 0..set.transforms() {
+                let bits = |f: &BandFields| {
+                    f.packed(j).iter().flat_map(|c| [c.re.to_bits(), c.im.to_bits()]).collect::<Vec<_>>()
+                };
+                assert!(bits(&clean) == bits(&dirty), "{set:?}: transform {j} depends on the workspace's contents");
+            }
+            let rms = (clean.height_variance()).sqrt();
+            let mut state = 0x9e37_79b9_7f4a_7c15u64;
+            for _ in 0..64 {
+                state = crate::hash::mix64(state);
+                let (ix, iy) = ((state % n as u64) as usize, ((state >> 32) % n as u64) as usize);
+                let o = oracle.sample(ix as f64 * spec.dx(), iy as f64 * spec.dx());
+                let d = clean.displacement(iy * n + ix);
+                for (got, want) in d.iter().zip(o.displacement) {
+                    assert!(
+                        (f64::from(*got) - want).abs() < 1e-4 * rms,
+                        "{set:?} at ({ix}, {iy}): {got} against {want}"
+                    );
+                }
+                if set == FieldSet::All {
+                    let s = clean.slope(iy * n + ix);
+                    let j = clean.derivatives(iy * n + ix);
+                    for (got, want) in s.iter().chain(&j).zip(o.slope.iter().chain(&o.derivatives)) {
+                        assert!(
+                            (f64::from(*got) - want).abs() < 1e-4 * want.abs().max(1e-3),
+                            "at ({ix}, {iy}): {got} against {want}"
+                        );
+                    }
+                }
+            }
+        }
+    }
+
+    /// A workspace made for a smaller band is refused before the step touches it.
+    #[test]
+    #[should_panic(expected = "a workspace too small for band")]
+    fn a_workspace_too_small_is_refused() {
+        let mut world = test_world();
+        world.bands.n = crate::sea::bands::BandSizes::All(32);
+        let small = Cascade::new(&world, world.layout().unwrap()[0]);
+        world.bands.n = crate::sea::bands::BandSizes::All(64);
+        let mut big = Cascade::new(&world, world.layout().unwrap()[0]);
+        let mut f = big.new_fields();
+        big.evaluate(WorldTime(0), &mut f, &mut Workspace::new([&small]));
+    }
+
+    /// A workspace fits a cascade when each of its three buffers is as long as the step
+    /// needs, and not when any one is an element short; at 1024 the transforms need scratch.
+    #[test]
+    fn a_workspace_fits_by_each_of_its_buffers() {
+        let mut large = test_world();
+        large.bands.n = crate::sea::bands::BandSizes::All(1024);
+        let mut scratched = false;
+        // Every band of the small lattice, the first of the large one.
+        let large_first = large.layout().unwrap()[0];
+        let small = test_world();
+        let cases = small.layout().unwrap().into_iter().map(|s| (&small, s)).chain([(&large, large_first)]);
+        for (world, spec) in cases {
+            for set in [FieldSet::All, FieldSet::Displacement] {
+                let c = Cascade::with_fields(world, spec, set);
+                let ws = Workspace::new([&c]);
+                scratched |= !ws.scratch.is_empty();
+                assert!(ws.fits(&c));
+                for which in 0..3 {
+                    let mut short = ws.clone();
+                    let buf = [&mut short.block, &mut short.inter, &mut short.scratch].into_iter().nth(which).unwrap();
+                    // (A size whose transforms need no scratch has none to shorten.)
+                    if buf.pop().is_some() {
+                        assert!(
+                            !short.fits(&c),
+                            "band {} {set:?}: buffer {which} an element short still fits",
+                            spec.index
+                        );
+                    }
+                }
+            }
+        }
+        assert!(scratched, "no transform needed scratch: the scratch buffer was never checked");
+    }
 }
