@@ -54,17 +54,7 @@ fn fft_fields_equal_the_direct_sum_at_grid_points() {
             for _ in 0..48 {
                 let (ix, iy) = ((draws.next() * n as f64) as usize, (draws.next() * n as f64) as usize);
                 let (x, y) = (ix as f64 * spec.dx(), iy as f64 * spec.dx());
-                let o = oracle.sample(x, y);
-                let want = [
-                    o.displacement[0],
-                    o.displacement[1],
-                    o.displacement[2],
-                    o.slope[0],
-                    o.slope[1],
-                    o.derivatives[0],
-                    o.derivatives[1],
-                    o.derivatives[2],
-                ];
+                let want = oracle.sample(x, y).fields();
                 for (f, (got, want)) in all(iy * n + ix).iter().zip(want).enumerate() {
                     let rel = (*got as f64 - want).abs() / rms[f].sqrt().max(1e-30);
                     worst = worst.max(rel);

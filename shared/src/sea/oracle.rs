@@ -48,6 +48,15 @@ pub struct OracleSample {
     pub derivatives: [f64; 3],
 }
 
+impl OracleSample {
+    /// The eight fields in the order of [`crate::cascade::BandFields`]' accessors:
+    /// `Dx, Dy, h, dh/dx, dh/dy, dDx/dx, dDy/dy, dDx/dy`.
+    pub fn fields(&self) -> [f64; 8] {
+        let ([dx, dy, h], [sx, sy], [jxx, jyy, jxy]) = (self.displacement, self.slope, self.derivatives);
+        [dx, dy, h, sx, sy, jxx, jyy, jxy]
+    }
+}
+
 impl DirectSum {
     /// The components of every band of `world` at time `t`.
     pub fn new(world: &WorldParams, t: WorldTime) -> Result<Self, BandError> {

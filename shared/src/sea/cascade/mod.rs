@@ -569,17 +569,7 @@ pub(crate) mod tests {
             let (mut rms, mut err) = ([0.0f64; 8], [0.0f64; 8]);
             for iy in 0..n {
                 for ix in 0..n {
-                    let o = oracle.sample(ix as f64 * spec.dx(), iy as f64 * spec.dx());
-                    let want = [
-                        o.displacement[0],
-                        o.displacement[1],
-                        o.displacement[2],
-                        o.slope[0],
-                        o.slope[1],
-                        o.derivatives[0],
-                        o.derivatives[1],
-                        o.derivatives[2],
-                    ];
+                    let want = oracle.sample(ix as f64 * spec.dx(), iy as f64 * spec.dx()).fields();
                     let i = iy * n + ix;
                     for f in 0..8 {
                         rms[f] += want[f] * want[f];
