@@ -24,8 +24,8 @@ fn write_png(path: &Path, rgba: &[u8], w: u32, h: u32) {
 // driver) on the machines this project has had, the goldens came back the same to the bit or
 // a few levels off in a few pixels (`cargo test -p swell-client --test golden -- --nocapture`
 // prints each golden's three measures): at most mean 0.003, 2 pixels off, worst tile 0.62 on
-// the machine that made them, and mean 0.015, 0 pixels off, worst tile 0.07 on the session
-// machine of 2026-12-24. Twice that would leave no room for another CPU's rasteriser rounding
+// the machine that made them, and mean 0.015, 0 pixels off, worst tile 0.07 on another
+// machine (2026-12-24). Twice that would leave no room for another CPU's rasteriser rounding
 // (llvmpipe's code depends on the CPU's vector width), which CI's machine may have; so the
 // limits sit well above it and well below the changed pictures, each of which fails two of
 // the three measures by at least twice the limit (ship removed from the overcast storm: mean
