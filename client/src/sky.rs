@@ -127,9 +127,10 @@ pub fn cloud_cover_for_wind(wind_mps: f64) -> f64 {
 /// Global horizontal illuminance (klux) of the clear sky of Perez coefficients `p` (luminance
 /// channel) and zenith luminance `yz` (kcd/m^2) for a sun at zenith angle `theta_s`, plus the
 /// direct sun's `sun_klux` on its disk's normal: the sky's part by the midpoint rule over the
-/// hemisphere (64 x 128 cells).
+/// hemisphere (16 x 32 cells: within 0.11% of 64 x 128 for a gale's sky, at 38 us rather than
+/// 555 us in a release build, since the renderer builds the uniform every frame).
 fn clear_horizontal_illuminance(p: [f64; 5], yz: f64, theta_s: f64, sun_klux: f64) -> f64 {
-    let (nt, np) = (64, 128);
+    let (nt, np) = (16, 32);
     let (dt, dp) = (std::f64::consts::FRAC_PI_2 / nt as f64, std::f64::consts::TAU / np as f64);
     let norm = perez_f(p, 1.0, theta_s);
     let sun = [theta_s.sin(), 0.0, theta_s.cos()];
@@ -168,8 +169,13 @@ pub fn sky_uniform(elevation: f64, t: f64, cloud: f64) -> SkyUniform {
     // The overcast's zenith luminance: a fraction of the clear sky's light (the green channel's
     // sun for the luminance), spread as the CIE overcast distribution, whose horizontal
     // illuminance is 7 pi / 9 of its zenith luminance; dimmed over twilight like the clear sky.
-    let clear = clear_horizontal_illuminance(channel(0), z[0].max(0.0), theta_s, 127.0 * tr[1] * up);
-    let overcast_zenith = OVERCAST_TRANSMITTANCE * clear * 9.0 / (7.0 * std::f64::consts::PI);
+    // A clear sky (most scenes) does not need it.
+    let overcast_zenith = if cloud > 0.0 {
+        let clear = clear_horizontal_illuminance(channel(0), z[0].max(0.0), theta_s, 127.0 * tr[1] * up);
+        OVERCAST_TRANSMITTANCE * clear * 9.0 / (7.0 * std::f64::consts::PI)
+    } else {
+        0.0
+    };
     let rayleigh = [5.8e-6, 13.5e-6, 33.1e-6];
     let aerosol = 2e-5 * (t - 1.0);
     let mut perez4 = [[0.0f32; 4]; 5];

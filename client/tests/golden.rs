@@ -29,7 +29,7 @@ fn write_png(path: &Path, rgba: &[u8], w: u32, h: u32) {
 // (llvmpipe's code depends on the CPU's vector width), which CI's machine may have; so the
 // limits sit well above it and well below the changed pictures, each of which fails two of
 // the three measures by at least twice the limit (ship removed from the overcast storm: mean
-// 0.27, 157 pixels off, tile 20.1; wake missing: 2.05, 991, 13.8; sun 5 degrees higher: 9.63,
+// 0.27, 157 pixels off, tile 20.05; wake missing: 2.05, 991, 13.8; sun 5 degrees higher: 9.63,
 // 0, 14.8). A driver whose rounding differs more (another LLVM, a GPU) needs goldens of its own.
 
 /// The whole frame's mean error per channel, 0-255 (measured: at most 0.015).
@@ -208,7 +208,7 @@ fn a_missing_ship_fails() {
     // The storm from the brigantine's deck without the galleon it looks at (a few hundred
     // of the 57,600 pixels; its wake goes with it): the whole-frame mean moves by little
     // (measured: mean 0.27, under the whole-frame bound of 1.5 this test had before), the
-    // tiles over the hull do not (worst tile 20.1).
+    // tiles over the hull do not (worst tile 20.05).
     let text = std::fs::read_to_string(scene_file("storm")).unwrap();
     let first = text.find("\n[[ships]]").expect("the storm has ships");
     let second = first + 1 + text[first + 1..].find("\n[[ships]]").expect("two ships");

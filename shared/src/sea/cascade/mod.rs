@@ -697,7 +697,7 @@ pub(crate) mod tests {
                 };
                 assert!(bits(&clean) == bits(&dirty), "{set:?}: transform {j} depends on the workspace's contents");
             }
-            let rms = (clean.height_variance()).sqrt();
+            let rms = clean.height_variance().sqrt();
             let mut state = 0x9e37_79b9_7f4a_7c15u64;
             for _ in 0..64 {
                 state = crate::hash::mix64(state);
