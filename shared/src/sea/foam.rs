@@ -117,6 +117,50 @@ mod tests {
         assert!((f.energy()[10] - want).abs() < 1e-6, "{} vs {want}", f.energy()[10]);
     }
 
+    /// One step on a rough field, from foam already there, with a blur weight under its cap
+    /// and Jacobians above, below and far below the threshold, against the step written out in
+    /// `f64` with the neighbours found by wrapping signed indices.
+    #[test]
+    fn one_step_is_the_model_written_out() {
+        let n = 8usize;
+        let p = FoamParams { threshold: 0.75, gain: 4.0, decay_s: 2.5, diffusion: 1.5 };
+        let dt = 0.1;
+        let jac = |i: usize| [1.3, 0.9, 0.7, 0.2, -0.4, -3.0][(i * 7) % 6];
+        let b = band(n, jac);
+        let mut f = FoamField::new(n);
+        for (i, e) in f.energy.iter_mut().enumerate() {
+            *e = ((i * 37 + 11) % 53) as f32 / 53.0;
+        }
+        let before = f.energy.clone();
+        f.step(&b, dt, &p);
+        let e =
+            |x: i64, y: i64| f64::from(before[(y.rem_euclid(n as i64) * n as i64 + x.rem_euclid(n as i64)) as usize]);
+        let a = f64::from(p.diffusion) * dt;
+        assert!(a < 0.2, "the test needs a blur under its cap");
+        let fade = (-dt / f64::from(p.decay_s)).exp();
+        let (mut capped, mut injected) = (0, 0);
+        for iy in 0..n as i64 {
+            for ix in 0..n as i64 {
+                let i = (iy * n as i64 + ix) as usize;
+                let blur =
+                    (1.0 - 4.0 * a) * e(ix, iy) + a * (e(ix - 1, iy) + e(ix + 1, iy) + e(ix, iy - 1) + e(ix, iy + 1));
+                let deficit = (f64::from(p.threshold) - f64::from(jac(i))).max(0.0);
+                let raw = fade * blur + f64::from(p.gain) * dt * deficit;
+                capped += usize::from(raw > 1.0);
+                injected += usize::from(deficit > 0.0 && raw < 1.0);
+                let got = f64::from(f.energy()[i]);
+                assert!((got - raw.min(1.0)).abs() < 1e-6, "cell ({ix}, {iy}): {got} vs {}", raw.min(1.0));
+            }
+        }
+        assert!(capped > 0 && injected > 0, "the test needs capped and injected cells: {capped}, {injected}");
+    }
+
+    #[test]
+    #[should_panic(expected = "another band size")]
+    fn a_band_of_another_size_is_refused() {
+        FoamField::new(8).step(&band(16, |_| 1.0), 0.1, &FoamParams::default());
+    }
+
     #[test]
     fn blur_conserves_energy_and_stays_bounded() {
         let p = FoamParams { gain: 0.0, decay_s: 1e9, diffusion: 100.0, ..Default::default() };

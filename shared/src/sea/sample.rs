@@ -339,6 +339,182 @@ mod tests {
         f
     }
 
+    /// A band of side `patch_m` whose four lanes hold four unrelated rough fields.
+    fn rough_band(n: usize, patch_m: f64, seed: usize) -> BandFields {
+        let spec = BandSpec { index: 0, patch_m, n, k_min: 0.0, k_max: 1.0 };
+        let mut f = BandFields::zeroed(spec, FieldSet::Displacement);
+        let v = |i: usize, lane: usize| ((i * (7 + 2 * lane) + 3 * lane + seed) % 19) as f32 * 0.25 - 2.0 - lane as f32;
+        for i in 0..n * n {
+            f.packed_mut(1)[i] = Complex32::new(v(i, 0), v(i, 1));
+            f.packed_mut(0)[i] = Complex32::new(v(i, 2), v(i, 3));
+        }
+        f
+    }
+
+    /// The reconstruction and its derivatives written out from the grid, in `f64`: bilinear
+    /// as the corners' weights `(1 - f)` and `f`, bicubic as Catmull-Rom's polynomial in
+    /// `t` of four points, `(2 p1 + (p2 - p0) t + (2 p0 - 5 p1 + 4 p2 - p3) t^2 + (3 p1 -
+    /// p0 - 3 p2 + p3) t^3) / 2`, applied along x and then along y.
+    fn written_out(f: &BandFields, x: f64, y: f64, filter: Filter) -> [[f64; 4]; 3] {
+        let (n, scale) = (f.spec.n as i64, f.spec.n as f64 / f.spec.patch_m);
+        let (u, v) = (x * scale, y * scale);
+        let (i, j) = (u.floor() as i64, v.floor() as i64);
+        let (fx, fy) = (u - i as f64, v - j as f64);
+        let at = |a: i64, b: i64, lane: usize| {
+            let k = (b.rem_euclid(n) * n + a.rem_euclid(n)) as usize;
+            let (p, q) = (f.packed(1)[k], f.packed(0)[k]);
+            f64::from([p.re, p.im, q.re, q.im][lane])
+        };
+        // A 1-D reconstruction of `p` at `t` and its derivative in `t`.
+        let one = |p: &[f64], t: f64| -> (f64, f64) {
+            match filter {
+                Filter::Bilinear => (p[0] + t * (p[1] - p[0]), p[1] - p[0]),
+                Filter::Bicubic => {
+                    let (c1, c2, c3) = (
+                        p[2] - p[0],
+                        2.0 * p[0] - 5.0 * p[1] + 4.0 * p[2] - p[3],
+                        3.0 * p[1] - p[0] - 3.0 * p[2] + p[3],
+                    );
+                    (
+                        0.5 * (2.0 * p[1] + c1 * t + c2 * t * t + c3 * t * t * t),
+                        0.5 * (c1 + 2.0 * c2 * t + 3.0 * c3 * t * t),
+                    )
+                }
+            }
+        };
+        let offsets: &[i64] = if filter == Filter::Bilinear { &[0, 1] } else { &[-1, 0, 1, 2] };
+        let lane = |lane: usize| {
+            let (mut rows, mut drows) = (vec![], vec![]);
+            for &oy in offsets {
+                let p: Vec<f64> = offsets.iter().map(|&ox| at(i + ox, j + oy, lane)).collect();
+                let (r, d) = one(&p, fx);
+                rows.push(r);
+                drows.push(d);
+            }
+            let (value, ddy) = one(&rows, fy);
+            let (ddx, _) = one(&drows, fy);
+            [value, ddx * scale, ddy * scale]
+        };
+        let lanes = [lane(0), lane(1), lane(2), lane(3)];
+        [0, 1, 2].map(|r| lanes.map(|l| l[r]))
+    }
+
+    /// Points inside cells, far out, and (the last eight) on grid lines and grid points of the
+    /// 10 m band of 8 cells, negative ones among them: there the cell is the one whose lower
+    /// corner the coordinate is (a floor, so bilinear's derivative is the right cell's).
+    fn points() -> impl Iterator<Item = (f64, f64)> {
+        let inside =
+            (0..56).map(|k| (-41.3 + 1.917 * k as f64, 23.9 - 1.373 * k as f64 + if k % 5 == 0 { 1e4 } else { 0.0 }));
+        let on_lines = [
+            (2.5, 3.75),
+            (-3.75, -1.25),
+            (-11.25, 0.3),
+            (0.7, -6.25),
+            (0.0, 0.0),
+            (-1.25, 7.0),
+            (12.5, -12.5),
+            (-0.1, 1.25),
+        ];
+        inside.chain(on_lines)
+    }
+
+    /// Bounds at about twice the `f32` rounding measured against the `f64` formulas: 8.8e-7
+    /// (taps), 2.5e-7 (the stencil's sum), 3.4e-6 (three bands summed), relative to `1 + |v|`.
+    #[test]
+    fn both_filters_are_their_written_out_formulas_in_every_lane() {
+        let f = rough_band(8, 10.0, 5);
+        let g = Grid::primary(&f);
+        for filter in [Filter::Bilinear, Filter::Bicubic] {
+            for (x, y) in points() {
+                let want = written_out(&f, x, y, filter);
+                let t = g.taps(x, y, filter);
+                for (name, got, want) in
+                    [("value", t.value, want[0]), ("d/dx", t.ddx, want[1]), ("d/dy", t.ddy, want[2])]
+                {
+                    for lane in 0..4 {
+                        let tol = 2e-6 * (1.0 + want[lane].abs());
+                        assert!(
+                            (f64::from(got[lane]) - want[lane]).abs() < tol,
+                            "{filter:?} {name} lane {lane} at ({x}, {y}): {} vs {}",
+                            got[lane],
+                            want[lane]
+                        );
+                    }
+                }
+                assert_eq!(g.value(x, y, filter), t.value);
+                // The stencil's weighted sum is the same reconstruction.
+                let st = Stencil::new(8, 10.0, x, y, filter).apply(|i| g.cell(i));
+                for lane in 0..4 {
+                    assert!(
+                        (st[lane] - want[0][lane]).abs() < 5e-7 * (1.0 + want[0][lane].abs()),
+                        "{filter:?} stencil lane {lane} at ({x}, {y}): {st:?} vs {:?}",
+                        want[0]
+                    );
+                }
+            }
+        }
+    }
+
+    /// A sampler sums its bands' reconstructions lane by lane, and its accessors pick the
+    /// lanes they name; its batch is its single query bit for bit.
+    #[test]
+    fn a_sampler_is_the_sum_of_its_bands() {
+        let bands = [rough_band(8, 10.0, 1), rough_band(16, 3.7, 2), rough_band(8, 1.3, 3), rough_band(32, 0.9, 4)];
+        for filter in [Filter::Bilinear, Filter::Bicubic] {
+            let s = Sampler::new(&bands[..3], filter);
+            assert_eq!(s.filter(), filter);
+            let mut lanes_in = [[0.0; 2]; LANES];
+            for (k, (x, y)) in points().enumerate() {
+                let mut want = [[0.0f64; 4]; 3];
+                for b in &bands[..3] {
+                    let w = written_out(b, x, y, filter);
+                    for r in 0..3 {
+                        for lane in 0..4 {
+                            want[r][lane] += w[r][lane];
+                        }
+                    }
+                }
+                let t = s.taps(x, y);
+                for (r, got) in [t.value, t.ddx, t.ddy].iter().enumerate() {
+                    for lane in 0..4 {
+                        assert!(
+                            (f64::from(got[lane]) - want[r][lane]).abs() < 7e-6 * (1.0 + want[r][lane].abs()),
+                            "{filter:?} row {r} lane {lane} at ({x}, {y}): {got:?} vs {:?}",
+                            want[r]
+                        );
+                    }
+                }
+                let (d, j) = s.displacement_and_jacobian(x, y);
+                assert_eq!(d, [t.value[0], t.value[1], t.value[2]].map(f64::from));
+                assert_eq!(j, [t.ddx[0], t.ddy[0], t.ddx[1], t.ddy[1]].map(f64::from));
+                // The same sums in the same order.
+                let single = s.displacement(x, y);
+                assert_eq!(single, d);
+                assert_eq!(DisplacedSurface::displacement(&s, x, y), single);
+                lanes_in[k % LANES] = [x, y];
+                if k % LANES == LANES - 1 {
+                    let mut out = [([0.0; 3], [0.0; 4]); LANES];
+                    s.displacement_and_jacobian_lanes(&lanes_in, &mut out);
+                    for (p, o) in lanes_in.iter().zip(&out) {
+                        assert_eq!(*o, s.displacement_and_jacobian(p[0], p[1]), "{filter:?} lanes at {p:?}");
+                    }
+                }
+            }
+            // Four bands are allowed; no bands is a flat sea.
+            let four = Sampler::new(&bands, filter);
+            assert_ne!(four.displacement(1.0, 2.0), s.displacement(1.0, 2.0));
+            assert_eq!(Sampler::new(&[], filter).displacement_and_jacobian(1.0, 2.0), ([0.0; 3], [0.0; 4]));
+        }
+    }
+
+    #[test]
+    #[should_panic(expected = "at most 4")]
+    fn a_sampler_of_five_bands_is_refused() {
+        let b = rough_band(8, 10.0, 0);
+        let five = [b.clone(), b.clone(), b.clone(), b.clone(), b];
+        Sampler::new(&five, Filter::Bilinear);
+    }
+
     #[test]
     fn interpolates_grid_points_and_wraps() {
         let f = band(|x, y| ((y * 8 + x) * 7 % 13) as f32);
