@@ -29,8 +29,10 @@ use crate::sea::time::{PhaseRate, SplitTime};
 #[inline(always)]
 pub fn sincos_phase(phase: u64) -> (f32, f32) {
     let q = (phase.wrapping_add(1 << 61) >> 62) as u32;
-    let r = phase.wrapping_sub(u64::from(q) << 62); // in [-2^61, 2^61) as two's complement
-    let a = ((r >> 30) as u32 as i32) as f32 * (std::f32::consts::TAU / 17_179_869_184.0); // 2^34
+    // The remainder `phase - q 2^62`, in [-2^61, 2^61), is bits 0 to 61 of the phase read as
+    // a signed number (taking `q 2^62` off changes only the two bits above): its top 32 bits
+    // as an `i32` are the remainder in units of 2^-34 turns.
+    let a = ((phase >> 30) as u32 as i32) as f32 * (std::f32::consts::TAU / 17_179_869_184.0); // 2^34
     let t = a * a;
     let s = a * (1.0 + t * (-1.0 / 6.0 + t * (1.0 / 120.0 + t * (-1.0 / 5040.0 + t * (1.0 / 362_880.0)))));
     let c = 1.0 + t * (-0.5 + t * (1.0 / 24.0 + t * (-1.0 / 720.0 + t * (1.0 / 40_320.0 + t * (-1.0 / 3_628_800.0)))));
