@@ -38,14 +38,8 @@ fn fft_fields_equal_the_direct_sum_at_grid_points() {
             let n = spec.n;
             // RMS of each of the eight fields over the whole grid: the scale of "relative".
             let mut rms = [0.0f64; 8];
-            let all = |i: usize| {
-                let d = fields.displacement(i);
-                let s = fields.slope(i);
-                let j = fields.derivatives(i);
-                [d[0], d[1], d[2], s[0], s[1], j[0], j[1], j[2]]
-            };
             for i in 0..n * n {
-                for (r, v) in rms.iter_mut().zip(all(i)) {
+                for (r, v) in rms.iter_mut().zip(fields.fields(i)) {
                     *r += (v as f64).powi(2) / (n * n) as f64;
                 }
             }
@@ -55,7 +49,7 @@ fn fft_fields_equal_the_direct_sum_at_grid_points() {
                 let (ix, iy) = ((draws.next() * n as f64) as usize, (draws.next() * n as f64) as usize);
                 let (x, y) = (ix as f64 * spec.dx(), iy as f64 * spec.dx());
                 let want = oracle.sample(x, y).fields();
-                for (f, (got, want)) in all(iy * n + ix).iter().zip(want).enumerate() {
+                for (f, (got, want)) in fields.fields(iy * n + ix).iter().zip(want).enumerate() {
                     let rel = (*got as f64 - want).abs() / rms[f].sqrt().max(1e-30);
                     worst = worst.max(rel);
                     assert!(rel < 1e-4, "t {t_s} band {b} field {f} at ({ix}, {iy}): fft {got} oracle {want}, error {rel:e} of RMS (allowed 1e-4)");

@@ -49,7 +49,7 @@ pub struct OracleSample {
 }
 
 impl OracleSample {
-    /// The eight fields in the order of [`crate::cascade::BandFields`]' accessors:
+    /// The eight fields in the order of [`crate::cascade::BandFields::fields`]:
     /// `Dx, Dy, h, dh/dx, dh/dy, dDx/dx, dDy/dy, dDx/dy`.
     pub fn fields(&self) -> [f64; 8] {
         let ([dx, dy, h], [sx, sy], [jxx, jyy, jxy]) = (self.displacement, self.slope, self.derivatives);

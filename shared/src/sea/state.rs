@@ -490,8 +490,8 @@ mod tests {
     fn the_queries_at_a_common_grid_point_are_the_direct_sum() {
         let world = test_world();
         let sea = SeaState::at(world.clone(), t()).unwrap();
-        let o = DirectSum::new(&world, t()).unwrap().sample(0.0, 0.0);
-        let rms = DirectSum::new(&world, t()).unwrap().variance().sqrt();
+        let oracle = DirectSum::new(&world, t()).unwrap();
+        let (o, rms) = (oracle.sample(0.0, 0.0), oracle.variance().sqrt());
         let d = sea.displacement(0.0, 0.0, Filter::Bilinear);
         for k in 0..3 {
             assert!((d[k] - o.displacement[k]).abs() < 1e-7, "displacement {k}: {d:?} vs {:?}", o.displacement);
@@ -529,10 +529,11 @@ mod tests {
             let s = thin.slope(x, y, Filter::Bicubic);
             let (sx, sy) = (dd(xp, xm, 2), dd(yp, ym, 2));
             worst[1] = worst[1].max((s[0] - sx).abs().max((s[1] - sy).abs()));
-            worst[2] = worst[2].max((got - sea.jacobian(x, y, Filter::Bicubic)).abs());
+            let analytic = sea.jacobian(x, y, Filter::Bicubic);
+            worst[2] = worst[2].max((got - analytic).abs());
             assert!((s[0] - sx).abs() < 1.5e-4 && (s[1] - sy).abs() < 1.5e-4, "{p:?}: slope {s:?} vs ({sx}, {sy})");
             // And the two sets agree up to their reconstructions' error.
-            assert!((got - sea.jacobian(x, y, Filter::Bicubic)).abs() < 0.08, "{p:?}");
+            assert!((got - analytic).abs() < 0.08, "{p:?}: jacobian {got} vs the analytic {analytic}");
         }
         eprintln!("displacement fields alone: jacobian {:.2e}, slope {:.2e} off central differences; jacobian {:.2e} off the analytic", worst[0], worst[1], worst[2]);
     }

@@ -130,6 +130,17 @@ impl BandFields {
         [a.im, b.re, b.im]
     }
 
+    /// The eight fields at sample `i`, `Dx, Dy, h, dh/dx, dh/dy, dDx/dx, dDy/dy, dDx/dy` (the
+    /// order of [`crate::sea::oracle::OracleSample::fields`]): what the tests hold to the oracle.
+    ///
+    /// # Panics
+    ///
+    /// For [`FieldSet::Displacement`] fields.
+    pub fn fields(&self, i: usize) -> [f32; 8] {
+        let ([dx, dy, h], [sx, sy], [jxx, jyy, jxy]) = (self.displacement(i), self.slope(i), self.derivatives(i));
+        [dx, dy, h, sx, sy, jxx, jyy, jxy]
+    }
+
     /// This band's own Jacobian at sample `i` (the foam input of the talk).
     ///
     /// # Panics

@@ -402,6 +402,11 @@ pub(crate) mod tests {
     use crate::sea::spectrum::Jonswap;
     use crate::sea::spreading::Spreading;
 
+    /// The bits of transform `j`'s buffer.
+    fn bits(f: &BandFields, j: usize) -> Vec<u32> {
+        f.packed(j).iter().flat_map(|c| [c.re.to_bits(), c.im.to_bits()]).collect()
+    }
+
     pub(crate) fn test_world() -> WorldParams {
         WorldParams {
             seed: 0x5eed,
@@ -468,10 +473,9 @@ pub(crate) mod tests {
         let mut ws = Workspace::new([&c1]);
         c1.evaluate(WorldTime(12_345_678), &mut f1, &mut ws);
         c2.evaluate(WorldTime(12_345_678), &mut f2, &mut Workspace::new([&c2]));
-        let bits = |f: &BandFields| -> Vec<u32> {
-            (0..4).flat_map(|j| f.packed(j).iter().flat_map(|c| [c.re.to_bits(), c.im.to_bits()])).collect()
-        };
-        assert_eq!(bits(&f1), bits(&f2));
+        for j in 0..4 {
+            assert_eq!(bits(&f1, j), bits(&f2, j));
+        }
     }
 
     #[test]
@@ -562,10 +566,6 @@ pub(crate) mod tests {
             let mut ws = Workspace::new([&all, &disp]);
             all.evaluate(t, &mut fa, &mut ws);
             disp.evaluate(t, &mut fd, &mut ws);
-            let got = |i: usize| {
-                let (d, s, j) = (fa.displacement(i), fa.slope(i), fa.derivatives(i));
-                [d[0], d[1], d[2], s[0], s[1], j[0], j[1], j[2]]
-            };
             let (mut rms, mut err) = ([0.0f64; 8], [0.0f64; 8]);
             for iy in 0..n {
                 for ix in 0..n {
@@ -573,7 +573,7 @@ pub(crate) mod tests {
                     let i = iy * n + ix;
                     for f in 0..8 {
                         rms[f] += want[f] * want[f];
-                        err[f] = err[f].max((f64::from(got(i)[f]) - want[f]).abs());
+                        err[f] = err[f].max((f64::from(fa.fields(i)[f]) - want[f]).abs());
                     }
                     assert_eq!(fa.height(i), fa.displacement(i)[2]);
                     let [jxx, jyy, jxy] = fa.derivatives(i);
@@ -586,10 +586,7 @@ pub(crate) mod tests {
                 worst[f] = worst[f].max(err[f] / rms);
             }
             for j in 0..2 {
-                let bits = |f: &BandFields| {
-                    f.packed(j).iter().flat_map(|c| [c.re.to_bits(), c.im.to_bits()]).collect::<Vec<_>>()
-                };
-                assert_eq!(bits(&fa), bits(&fd), "band {}: transform {j} of the two sets", spec.index);
+                assert_eq!(bits(&fa, j), bits(&fd, j), "band {}: transform {j} of the two sets", spec.index);
             }
             let mean = (0..n * n).map(|i| f64::from(fa.height(i))).sum::<f64>() / (n * n) as f64;
             let var = (0..n * n).map(|i| (f64::from(fa.height(i)) - mean).powi(2)).sum::<f64>() / (n * n) as f64;
@@ -692,10 +689,10 @@ pub(crate) mod tests {
                 c.evaluate(t, &mut dirty, &mut ws);
             }
             for j in 0..set.transforms() {
-                let bits = |f: &BandFields| {
-                    f.packed(j).iter().flat_map(|c| [c.re.to_bits(), c.im.to_bits()]).collect::<Vec<_>>()
-                };
-                assert!(bits(&clean) == bits(&dirty), "{set:?}: transform {j} depends on the workspace's contents");
+                assert!(
+                    bits(&clean, j) == bits(&dirty, j),
+                    "{set:?}: transform {j} depends on the workspace's contents"
+                );
             }
             let rms = clean.height_variance().sqrt();
             let mut state = 0x9e37_79b9_7f4a_7c15u64;
