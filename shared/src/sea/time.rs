@@ -119,7 +119,7 @@ impl PhaseRate {
     /// The phase at `t` in units of `2^-64` turns.
     #[inline(always)]
     pub fn phase(self, t: SplitTime) -> u64 {
-        self.per_second.wrapping_mul(t.seconds).wrapping_add(self.per_micro.wrapping_mul(t.micros))
+        self.per_second.wrapping_mul(t.seconds).wrapping_add(self.per_micro.wrapping_mul(u64::from(t.micros)))
     }
 }
 
@@ -129,8 +129,9 @@ impl PhaseRate {
 pub struct SplitTime {
     /// Whole seconds, floored, as a wrapping `u64`.
     pub seconds: u64,
-    /// Microseconds into the second, `0..10^6`.
-    pub micros: u64,
+    /// Microseconds into the second, `0..10^6` (32 bits, so a phase takes one 32 x 64-bit
+    /// product for them where a full 64-bit product takes three 32-bit ones).
+    pub micros: u32,
 }
 
 impl WorldTime {
@@ -138,7 +139,7 @@ impl WorldTime {
     pub fn for_phases(self) -> SplitTime {
         SplitTime {
             seconds: self.0.div_euclid(MICROS_PER_SEC) as u64,
-            micros: self.0.rem_euclid(MICROS_PER_SEC) as u64,
+            micros: self.0.rem_euclid(MICROS_PER_SEC) as u32,
         }
     }
 }

@@ -14,7 +14,8 @@
 //! to `f32`, where a polynomial gives its sine and cosine. Every step is plain arithmetic on
 //! arrays (no table, no branch, no call), so the compiler runs it in SIMD lanes, and the
 //! result is a pure function of the absolute time: no recurrence, nothing that could drift
-//! or depend on the times evaluated before.
+//! or depend on the times evaluated before. The phases run in one loop (64-bit lanes) and
+//! their sines and cosines in a second (32-bit lanes, twice as many to a register).
 //!
 //! The packing multipliers (module docs of [`super`]) are formed from `(kx, ky)` and
 //! `l kx`, `l ky` (`l = lambda / |k|`) as the values are written, for `k` and `-k` together.
@@ -28,11 +29,25 @@ use crate::sea::time::{PhaseRate, SplitTime};
 /// truncation within `pi / 4` is below `2e-9`, give the rest. Error below `2e-7` (tested).
 #[inline(always)]
 pub fn sincos_phase(phase: u64) -> (f32, f32) {
-    let q = (phase.wrapping_add(1 << 61) >> 62) as u32;
+    let (turn, quarter) = split_phase(phase);
+    sincos_split(turn, quarter)
+}
+
+/// A phase split as [`sincos_phase`] reads it: the remainder from its nearest quarter turn
+/// in units of `2^-34` turns (an `i32`'s bits), and the quarter turn mod 4.
+#[inline(always)]
+fn split_phase(phase: u64) -> (u32, u32) {
     // The remainder `phase - q 2^62`, in [-2^61, 2^61), is bits 0 to 61 of the phase read as
     // a signed number (taking `q 2^62` off changes only the two bits above): its top 32 bits
     // as an `i32` are the remainder in units of 2^-34 turns.
-    let a = ((phase >> 30) as u32 as i32) as f32 * (std::f32::consts::TAU / 17_179_869_184.0); // 2^34
+    ((phase >> 30) as u32, (phase.wrapping_add(1 << 61) >> 62) as u32)
+}
+
+/// [`sincos_phase`] of a phase split by [`split_phase`]: 32-bit lanes only, so the compiler
+/// runs four to a 128-bit register where the 64-bit phases run two.
+#[inline(always)]
+fn sincos_split(turn: u32, q: u32) -> (f32, f32) {
+    let a = (turn as i32) as f32 * (std::f32::consts::TAU / 17_179_869_184.0); // 2^34
     let t = a * a;
     let s = a * (1.0 + t * (-1.0 / 6.0 + t * (1.0 / 120.0 + t * (-1.0 / 5040.0 + t * (1.0 / 362_880.0)))));
     let c = 1.0 + t * (-0.5 + t * (1.0 / 24.0 + t * (-1.0 / 720.0 + t * (1.0 / 40_320.0 + t * (-1.0 / 3_628_800.0)))));
@@ -105,23 +120,32 @@ impl Lanes {
         self.kx.len()
     }
 
-    /// `h(k, t)` of pairs `start..start + len` (`len <= CHUNK`) into `h`.
-    #[inline]
-    pub(super) fn heights(&self, t: SplitTime, start: usize, len: usize, h: &mut [[f32; 2]; CHUNK]) {
+    /// `h(k, t)` of pairs `start..start + h.len()` (at most [`CHUNK`]) into `h`.
+    #[inline(always)]
+    pub(super) fn heights(&self, t: SplitTime, start: usize, h: &mut [[f32; 2]]) {
+        let len = h.len();
+        assert!(len <= CHUNK, "a chunk of {len} pairs");
         let range = start..start + len;
         let (ws, wm) = (&self.per_second[range.clone()], &self.per_micro[range.clone()]);
         let (p, q, r, s) = (&self.p[range.clone()], &self.q[range.clone()], &self.r[range.clone()], &self.s[range]);
+        // The phases in 64-bit lanes (two to a 128-bit register), then their sines and
+        // cosines in 32-bit lanes (four): in one loop the polynomial would run two wide.
+        let (mut turn, mut quarter) = ([0u32; CHUNK], [0u32; CHUNK]);
         for i in 0..len {
             let rate = PhaseRate { per_second: ws[i], per_micro: wm[i] };
-            let (sin, cos) = sincos_phase(rate.phase(t));
+            (turn[i], quarter[i]) = split_phase(rate.phase(t));
+        }
+        for i in 0..len {
+            let (sin, cos) = sincos_split(turn[i], quarter[i]);
             h[i] = [p[i] * cos + q[i] * sin, r[i] * cos + s[i] * sin];
         }
     }
 
-    /// The values of transform `j` at `k` and `-k` for pairs `start..start + len` with heights
-    /// `h` (see the module docs of [`super`] for the multipliers).
-    #[inline]
-    pub(super) fn values(&self, j: usize, start: usize, len: usize, h: &[[f32; 2]; CHUNK], out: &mut ChunkValues) {
+    /// The values of transform `j` at `k` and `-k` for pairs `start..start + h.len()` (at most
+    /// [`CHUNK`]) with heights `h` (see the module docs of [`super`] for the multipliers).
+    #[inline(always)]
+    pub(super) fn values(&self, j: usize, start: usize, h: &[[f32; 2]], out: &mut ChunkValues) {
+        let len = h.len();
         let range = start..start + len;
         let (kx, ky) = (&self.kx[range.clone()], &self.ky[range.clone()]);
         let (lkx, lky) = (&self.lkx[range.clone()], &self.lky[range]);
@@ -218,7 +242,7 @@ mod tests {
             let t = WorldTime::from_secs_f64(t_s).unwrap();
             for start in (0..freqs.len()).step_by(CHUNK) {
                 let len = CHUNK.min(freqs.len() - start);
-                lanes.heights(t.for_phases(), start, len, &mut h);
+                lanes.heights(t.for_phases(), start, &mut h[..len]);
                 for i in 0..len {
                     let (f, a) = (freqs[start + i], amp(start + i));
                     let ph = std::f64::consts::TAU * crate::sea::time::turns(f, t);

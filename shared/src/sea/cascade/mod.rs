@@ -33,8 +33,9 @@
 //!
 //! # One step
 //!
-//! [`Cascade::evaluate`] allocates nothing. It evolves every pair in lanes (`evolve`), then
-//! runs the two passes of the 2D transform, the first fused with the work around it:
+//! [`Cascade::evaluate`] allocates nothing. It evolves every pair once, in lanes (`evolve`),
+//! then, one packed transform at a time (so that its intermediate and its output share the
+//! cache), runs the two passes of the 2D transform, the first fused with the work around it:
 //!
 //! 1. **Along `ky`**, for blocks of up to [`BLOCK`] consecutive spectrum rows (one `kx`
 //!    each) that hold modes of the ring: the block is cleared and its modes written (the
@@ -43,15 +44,20 @@
 //!    stored column-major, so each transformed row is one contiguous store). Rows with no
 //!    mode are never written nor transformed.
 //! 2. **Along `kx`**, [`BLOCK`] output rows at a time: the block's values of every compact
-//!    column are gathered into a small buffer that stays in L1 (the columns of rows without
-//!    modes cleared again each time, as the transform uses its input as scratch), and
-//!    transformed out of place straight into the output rows.
+//!    column are gathered, two columns at a time, into a small buffer that stays in L1
+//!    (whose columns of rows without modes are cleared once a step: the transform leaves
+//!    its input untouched), and transformed straight into the output rows.
 //!
 //! The scratch buffers live in a [`Workspace`] shared by all the bands of a sea, so they
-//! stay in cache from band to band. Against the bare transforms (the same count of
-//! `N`-point row transforms on dense buffers, in place), what remains is the evolution, the
-//! mode writes and the gather of pass 2; `cargo bench -p swell-shared --bench cascade` and
-//! `swell-report bench` measure the ratio.
+//! stay in cache from band to band. The step is compiled twice, for the baseline
+//! instruction set and for AVX2 (through `pulp`'s runtime dispatch, which keeps the
+//! `unsafe` of calling a function with more target features in that crate), and runs the
+//! best the machine has; the two give the same bits ([`Cascade::evaluate`]).
+//!
+//! Against the bare transforms (the same count of `N`-point row transforms on dense
+//! buffers, in place), what remains is the evolution, the mode writes and the gather of
+//! pass 2; `cargo bench -p swell-shared --bench cascade` and `swell-report bench` measure
+//! the ratio.
 
 use std::sync::Arc;
 
@@ -280,12 +286,41 @@ impl Cascade {
 
     /// Evolves to `t` and transforms into `out` (which must come from [`Self::new_fields`]),
     /// with the scratch buffers of `ws` (from [`Workspace::new`] for this cascade or any set
-    /// of cascades that holds it). Allocates nothing.
+    /// of cascades that holds it). Allocates nothing. Runs the step compiled for the best
+    /// instruction set the machine has (AVX2, or the baseline), which give the same bits.
     ///
     /// # Panics
     ///
     /// If `out` has another size or field set, or `ws` is too small for this cascade.
     pub fn evaluate(&mut self, t: WorldTime, out: &mut BandFields, ws: &mut Workspace) {
+        self.evaluate_on(pulp::Arch::new(), t, out, ws);
+    }
+
+    /// [`Self::evaluate`] with the instruction set `arch`: the step is compiled once for the
+    /// baseline (SSE2 on x86-64) and once for AVX2, and [`Self::evaluate`] takes the best
+    /// the machine has. Both give the same bits: the step is plain IEEE arithmetic (no fused
+    /// multiply-add, which the compiler never forms on its own), integer arithmetic and
+    /// moves, whatever the width of the registers (`tests::every_instruction_set_gives_the_same_bits`).
+    pub(crate) fn evaluate_on(&mut self, arch: pulp::Arch, t: WorldTime, out: &mut BandFields, ws: &mut Workspace) {
+        struct Step<'a> {
+            cascade: &'a Cascade,
+            t: WorldTime,
+            out: &'a mut BandFields,
+            ws: &'a mut Workspace,
+        }
+        impl pulp::WithSimd for Step<'_> {
+            type Output = ();
+            #[inline(always)]
+            fn with_simd<S: pulp::Simd>(self, _: S) {
+                self.cascade.step(self.t, self.out, self.ws);
+            }
+        }
+        arch.dispatch(Step { cascade: self, t, out, ws });
+    }
+
+    /// The body of [`Self::evaluate`], inlined into each instruction set's copy.
+    #[inline(always)]
+    fn step(&self, t: WorldTime, out: &mut BandFields, ws: &mut Workspace) {
         assert!(out.spec.n == self.spec.n && out.set() == self.set, "fields of another band size or field set");
         let n = self.spec.n;
         let tr = self.set.transforms();
@@ -298,58 +333,69 @@ impl Cascade {
             outs.iter_mut().for_each(|o| o.fill(Complex32::new(0.0, 0.0)));
             return;
         }
-        let mut h = [[0.0f32; 2]; evolve::CHUNK];
+        let Workspace { block, rows: tmp, inter, heights, scratch } = ws;
+        // Every pair's height, once for all the transforms.
+        let heights = &mut heights[..self.lanes.len()];
+        for (i, h) in heights.chunks_mut(evolve::CHUNK).enumerate() {
+            self.lanes.heights(time, i * evolve::CHUNK, h);
+        }
+        // Pass 2's input rows: the columns of spectrum rows without modes are cleared once,
+        // as the transforms leave their input untouched and the gather fills the others.
+        let tmp = &mut tmp[..BLOCK * n];
+        for row in tmp.chunks_exact_mut(n) {
+            for &(c0, c1) in &self.empty_columns {
+                row[c0..c1].fill(Complex32::new(0.0, 0.0));
+            }
+        }
+        let inter = &mut inter[..w * n];
         let mut values = [[[0.0f32; 2]; evolve::CHUNK]; 2];
-        let Workspace { block, inter, scratch } = ws;
-        // Pass 1: along ky, block by block; stored transposed into the compact columns.
-        for b in &self.blocks {
-            let plane = b.local_rows() * n;
-            let buf = &mut block[..tr * plane];
-            buf.fill(Complex32::new(0.0, 0.0));
-            for start in (b.p0..b.p1).step_by(evolve::CHUNK) {
-                let len = evolve::CHUNK.min(b.p1 - start);
-                self.lanes.heights(time, start, len, &mut h);
-                let (at, at_neg) = (&self.lanes.at[start..start + len], &self.lanes.at_neg[start..start + len]);
-                for (j, dst) in buf.chunks_exact_mut(plane).enumerate() {
-                    self.lanes.values(j, start, len, &h, &mut values);
+        // One transform at a time, so that its intermediate and output share the cache.
+        for (j, out) in outs.iter_mut().take(tr).enumerate() {
+            // Pass 1: along ky, block by block; stored transposed into the compact columns.
+            for b in &self.blocks {
+                let buf = &mut block[..b.local_rows() * n];
+                buf.fill(Complex32::new(0.0, 0.0));
+                for start in (b.p0..b.p1).step_by(evolve::CHUNK) {
+                    let len = evolve::CHUNK.min(b.p1 - start);
+                    self.lanes.values(j, start, &heights[start..start + len], &mut values);
+                    let (at, at_neg) = (&self.lanes.at[start..start + len], &self.lanes.at_neg[start..start + len]);
                     for i in 0..len {
                         let ([pr, pi], [nr, ni]) = (values[0][i], values[1][i]);
-                        dst[at[i] as usize] = Complex32::new(pr, pi);
-                        dst[at_neg[i] as usize] = Complex32::new(nr, ni);
+                        buf[at[i] as usize] = Complex32::new(pr, pi);
+                        buf[at_neg[i] as usize] = Complex32::new(nr, ni);
                     }
                 }
-            }
-            for (src, inter) in buf.chunks_exact_mut(plane).zip(inter.chunks_exact_mut(w * n)) {
-                let (pos, mirror) = src.split_at_mut(b.rows * n);
+                let (pos, mirror) = buf.split_at_mut(b.rows * n);
                 self.fft.process_outofplace_with_scratch(pos, &mut inter[b.col * n..(b.col + b.rows) * n], scratch);
                 if b.mirrored {
                     let rows = b.col_mirror * n..(b.col_mirror + b.rows) * n;
                     self.fft.process_outofplace_with_scratch(mirror, &mut inter[rows], scratch);
                 }
             }
-        }
-        let tmp = &mut block[..BLOCK * n];
-        for (out, inter) in outs.iter_mut().zip(inter.chunks_exact(w * n)) {
+            // Pass 2: along kx, eight output rows at a time.
             for (y0, rows) in out.chunks_exact_mut(BLOCK * n).enumerate().map(|(i, r)| (i * BLOCK, r)) {
-                for row in tmp.chunks_exact_mut(n) {
-                    for &(c0, c1) in &self.empty_columns {
-                        row[c0..c1].fill(Complex32::new(0.0, 0.0));
-                    }
-                }
-                // The block's eight rows, split once: each column's eight values (one cache
-                // line of the intermediate) go to one index of each, a fixed-length loop.
-                let mut split = tmp.chunks_exact_mut(n);
-                let mut lines: [&mut [Complex32]; BLOCK] = std::array::from_fn(|_| split.next().expect("a row"));
+                // Two columns at a time: their eight values each (one cache line of the
+                // intermediate) go to the block's eight rows, one 16-byte store a row.
                 for &(r0, len, c0) in &self.runs {
                     let cols = &inter[c0 * n..(c0 + len) * n];
-                    for (k, col) in cols.chunks_exact(n).enumerate() {
+                    let mut two = cols.chunks_exact(2 * n);
+                    for (k, pair) in two.by_ref().enumerate().map(|(i, p)| (r0 + 2 * i, p)) {
+                        let (a, b) = pair.split_at(n);
+                        let a: &[Complex32; BLOCK] = a[y0..y0 + BLOCK].try_into().expect("a block");
+                        let b: &[Complex32; BLOCK] = b[y0..y0 + BLOCK].try_into().expect("a block");
+                        for ((line, u), v) in tmp.chunks_exact_mut(n).zip(a).zip(b) {
+                            line[k..k + 2].copy_from_slice(&[*u, *v]);
+                        }
+                    }
+                    let col = two.remainder();
+                    if !col.is_empty() {
                         let src: &[Complex32; BLOCK] = col[y0..y0 + BLOCK].try_into().expect("a block");
-                        for (line, v) in lines.iter_mut().zip(src) {
-                            line[r0 + k] = *v;
+                        for (line, v) in tmp.chunks_exact_mut(n).zip(src) {
+                            line[r0 + len - 1] = *v;
                         }
                     }
                 }
-                self.fft.process_outofplace_with_scratch(tmp, rows, scratch);
+                self.fft.process_immutable_with_scratch(tmp, rows, scratch);
             }
         }
     }
@@ -359,11 +405,15 @@ impl Cascade {
 /// cache from band to band and step to step.
 #[derive(Debug, Clone, Default)]
 pub struct Workspace {
-    /// `T * 2 * BLOCK` rows of `N`: one block of pass 1 in every transform.
+    /// `2 * BLOCK` rows of `N`: one block of pass 1 (its rows and their mirrors).
     block: Vec<Complex32>,
-    /// The transposed result of pass 1, compact: `T` planes of `N` rows of one column per
-    /// spectrum row that holds modes.
+    /// `BLOCK` rows of `N`: pass 2's input.
+    rows: Vec<Complex32>,
+    /// The transposed result of pass 1, compact: `N` rows of one column per spectrum row
+    /// that holds modes.
     inter: Vec<Complex32>,
+    /// `h(k, t)` of every pair.
+    heights: Vec<[f32; 2]>,
     /// The transforms' own scratch.
     scratch: Vec<Complex32>,
 }
@@ -372,26 +422,37 @@ impl Workspace {
     /// Buffers large enough for every cascade of `cascades`.
     pub fn new<'a>(cascades: impl IntoIterator<Item = &'a Cascade>) -> Workspace {
         let mut ws = Workspace::default();
-        let zero = Complex32::new(0.0, 0.0);
         for c in cascades {
-            let (n, t) = (c.spec.n, c.set.transforms());
-            let scratch = c.fft.get_inplace_scratch_len().max(c.fft.get_outofplace_scratch_len());
-            let grow = |v: &mut Vec<Complex32>, len: usize| {
+            let [block, rows, inter, heights, scratch] = Self::lengths(c);
+            let zero = Complex32::new(0.0, 0.0);
+            for (v, len) in
+                [(&mut ws.block, block), (&mut ws.rows, rows), (&mut ws.inter, inter), (&mut ws.scratch, scratch)]
+            {
                 if v.len() < len {
                     v.resize(len, zero);
                 }
-            };
-            grow(&mut ws.block, t * 2 * BLOCK * n);
-            grow(&mut ws.inter, t * n * c.width);
-            grow(&mut ws.scratch, scratch);
+            }
+            if ws.heights.len() < heights {
+                ws.heights.resize(heights, [0.0; 2]);
+            }
         }
         ws
     }
 
+    /// The lengths of the buffers `c`'s step takes, in the order of the fields.
+    fn lengths(c: &Cascade) -> [usize; 5] {
+        let n = c.spec.n;
+        let scratch = c
+            .fft
+            .get_inplace_scratch_len()
+            .max(c.fft.get_outofplace_scratch_len())
+            .max(c.fft.get_immutable_scratch_len());
+        [2 * BLOCK * n, BLOCK * n, c.width * n, c.lanes.len(), scratch]
+    }
+
     fn fits(&self, c: &Cascade) -> bool {
-        let (n, t) = (c.spec.n, c.set.transforms());
-        let scratch = c.fft.get_inplace_scratch_len().max(c.fft.get_outofplace_scratch_len());
-        self.block.len() >= t * 2 * BLOCK * n && self.inter.len() >= t * n * c.width && self.scratch.len() >= scratch
+        let have = [self.block.len(), self.rows.len(), self.inter.len(), self.heights.len(), self.scratch.len()];
+        have.iter().zip(Self::lengths(c)).all(|(&have, need)| have >= need)
     }
 }
 
@@ -683,9 +744,10 @@ pub(crate) mod tests {
             let mut ws = Workspace::new([&c]);
             let nan = Complex32::new(f32::NAN, f32::NAN);
             for _ in 0..2 {
-                for buf in [&mut ws.block, &mut ws.inter, &mut ws.scratch] {
+                for buf in [&mut ws.block, &mut ws.rows, &mut ws.inter, &mut ws.scratch] {
                     buf.fill(nan);
                 }
+                ws.heights.fill([f32::NAN; 2]);
                 c.evaluate(t, &mut dirty, &mut ws);
             }
             for j in 0..set.transforms() {
@@ -721,6 +783,52 @@ pub(crate) mod tests {
         }
     }
 
+    /// The step compiled for AVX2 and for the baseline gives the same bits, for both field
+    /// sets, at sizes whose transforms RustFFT plans differently, and at times whose phases
+    /// fill every quarter turn.
+    #[test]
+    fn every_instruction_set_gives_the_same_bits() {
+        let best = pulp::Arch::new();
+        #[cfg(target_arch = "x86_64")]
+        {
+            let v3 = ["avx2", "fma", "bmi1", "bmi2", "lzcnt"].iter().all(|f| match *f {
+                "avx2" => std::arch::is_x86_feature_detected!("avx2"),
+                "fma" => std::arch::is_x86_feature_detected!("fma"),
+                "bmi1" => std::arch::is_x86_feature_detected!("bmi1"),
+                "bmi2" => std::arch::is_x86_feature_detected!("bmi2"),
+                _ => std::arch::is_x86_feature_detected!("lzcnt"),
+            });
+            // On a machine with AVX2 the comparison below is between two compilations.
+            assert_eq!(v3, !matches!(best, pulp::Arch::Scalar), "detected {best:?}");
+        }
+        eprintln!("instruction set detected: {best:?}");
+        let mut world = test_world();
+        let mut compared = 0;
+        for n in [32usize, 64, 128, 256] {
+            world.bands.n = crate::sea::bands::BandSizes::All(n);
+            for spec in world.layout().unwrap() {
+                for set in [FieldSet::All, FieldSet::Displacement] {
+                    let mut c = Cascade::with_fields(&world, spec, set);
+                    let mut ws = Workspace::new([&c]);
+                    let (mut a, mut b) = (c.new_fields(), c.new_fields());
+                    for t in [0, 1, 12_345_678, -7_654_321, 1_000_000_000_000_000] {
+                        c.evaluate_on(best, WorldTime(t), &mut a, &mut ws);
+                        c.evaluate_on(pulp::Arch::Scalar, WorldTime(t), &mut b, &mut ws);
+                        for j in 0..set.transforms() {
+                            assert!(
+                                bits(&a, j) == bits(&b, j),
+                                "N = {n}, band {}, {set:?}, t = {t} us, transform {j}",
+                                spec.index
+                            );
+                        }
+                        compared += 1;
+                    }
+                }
+            }
+        }
+        assert_eq!(compared, 4 * 4 * 2 * 5);
+    }
+
     /// A workspace made for a smaller band is refused before the step touches it.
     #[test]
     #[should_panic(expected = "a workspace too small for band")]
@@ -734,7 +842,7 @@ pub(crate) mod tests {
         big.evaluate(WorldTime(0), &mut f, &mut Workspace::new([&small]));
     }
 
-    /// A workspace fits a cascade when each of its three buffers is as long as the step
+    /// A workspace fits a cascade when each of its five buffers is as long as the step
     /// needs, and not when any one is an element short; at 1024 the transforms need scratch.
     #[test]
     fn a_workspace_fits_by_each_of_its_buffers() {
@@ -751,11 +859,17 @@ pub(crate) mod tests {
                 let ws = Workspace::new([&c]);
                 scratched |= !ws.scratch.is_empty();
                 assert!(ws.fits(&c));
-                for which in 0..3 {
+                for which in 0..5 {
                     let mut short = ws.clone();
-                    let buf = [&mut short.block, &mut short.inter, &mut short.scratch].into_iter().nth(which).unwrap();
+                    let popped = match which {
+                        0 => short.block.pop().is_some(),
+                        1 => short.rows.pop().is_some(),
+                        2 => short.inter.pop().is_some(),
+                        3 => short.heights.pop().is_some(),
+                        _ => short.scratch.pop().is_some(),
+                    };
                     // (A size whose transforms need no scratch has none to shorten.)
-                    if buf.pop().is_some() {
+                    if popped {
                         assert!(
                             !short.fits(&c),
                             "band {} {set:?}: buffer {which} an element short still fits",
