@@ -791,13 +791,8 @@ pub(crate) mod tests {
         let best = pulp::Arch::new();
         #[cfg(target_arch = "x86_64")]
         {
-            let v3 = ["avx2", "fma", "bmi1", "bmi2", "lzcnt"].iter().all(|f| match *f {
-                "avx2" => std::arch::is_x86_feature_detected!("avx2"),
-                "fma" => std::arch::is_x86_feature_detected!("fma"),
-                "bmi1" => std::arch::is_x86_feature_detected!("bmi1"),
-                "bmi2" => std::arch::is_x86_feature_detected!("bmi2"),
-                _ => std::arch::is_x86_feature_detected!("lzcnt"),
-            });
+            use std::arch::is_x86_feature_detected as has;
+            let v3 = has!("avx2") && has!("fma") && has!("bmi1") && has!("bmi2") && has!("lzcnt");
             // On a machine with AVX2 the comparison below is between two compilations.
             assert_eq!(v3, !matches!(best, pulp::Arch::Scalar), "detected {best:?}");
         }
