@@ -168,4 +168,61 @@ mod tests {
         let mut big = Lease::new(0, 10_000, 0);
         assert_eq!(big.wants(500), Some(532));
     }
+
+    #[test]
+    fn ids_print_as_the_logs_name_them() {
+        assert_eq!(ClientId(7).to_string(), "c7");
+        assert_eq!(BatchId(12).to_string(), "b12");
+        assert_eq!(TransferId::new(0xffff, u64::MAX).to_string(), "ffffffffffffffff");
+        // A sequence number past 48 bits wraps within its cell, never into the cell's bits.
+        let wrapped = TransferId::new(2, (1 << TRANSFER_SEQ_BITS) + 5);
+        assert_eq!((wrapped.source(), wrapped.seq()), (2, 5));
+    }
+
+    #[test]
+    fn a_lease_is_exhausted_only_past_its_last_id() {
+        let mut l = Lease::new(5, 7, 8);
+        assert_eq!((l.next, l.committed), (8, 8), "a committed end past the range is its end");
+        assert!(l.exhausted() && l.take().is_none() && l.wants(1).is_none());
+        let mut l = Lease::new(5, 7, 7);
+        assert!(!l.exhausted(), "the last id is still to use");
+        assert_eq!(l.wants(0), Some(8));
+        l.committed_to(8);
+        assert_eq!((l.take(), l.take()), (Some(7), None));
+        assert!(l.exhausted());
+        // A committed end below the range starts at its first id.
+        let l = Lease::new(5, 7, 0);
+        assert_eq!((l.next, l.committed, l.requested), (5, 5, None));
+    }
+
+    #[test]
+    fn a_lease_keeps_its_highest_commit_and_its_request_until_met() {
+        let mut l = Lease::new(0, 1000, 0);
+        let want = l.wants(0).unwrap();
+        l.committed_to(want - 1);
+        assert_eq!(l.committed, want - 1);
+        assert_eq!(l.requested, Some(want), "a commit short of the request leaves it asked");
+        assert_eq!(l.wants(0), None);
+        l.committed_to(want);
+        assert_eq!(l.requested, None);
+        // An older, lower commit arriving late takes nothing back.
+        l.committed_to(10);
+        assert_eq!(l.committed, want);
+        // With plenty left, nothing is asked; with a demand above what is left, it is.
+        assert_eq!(l.wants(0), None);
+        assert_eq!(l.wants(200), Some(200 + LEASE_BLOCK / 2));
+    }
+
+    #[test]
+    fn an_unlimited_lease_hands_out_its_whole_range_and_asks_for_nothing() {
+        let mut l = Lease::unlimited(3, 6);
+        assert_eq!((l.next, l.committed, l.requested, l.last), (3, 7, None, 6));
+        assert_eq!(l.wants(100), None);
+        assert_eq!((0..10).map_while(|_| l.take()).collect::<Vec<_>>(), vec![3, 4, 5, 6]);
+        assert!(l.exhausted());
+        // The whole u64 range: its end saturates instead of wrapping to 0.
+        let mut all = Lease::unlimited(u64::MAX - 1, u64::MAX);
+        assert_eq!(all.committed, u64::MAX);
+        assert_eq!(all.take(), Some(u64::MAX - 1));
+    }
 }
