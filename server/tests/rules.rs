@@ -558,3 +558,79 @@ fn the_welcome_stays_small_in_a_world_of_five_thousand_ships() {
         &late[..late.len().min(5)]
     );
 }
+
+/// Phase 3's rules: a shot within range and past its ship's interval is fired and every
+/// client hears its explosion at the flight's time; one too soon, too far or at a non-finite
+/// target is refused and nobody hears of it; a world edit on a server that takes none is
+/// refused and counted.
+#[test]
+fn shots_are_judged_by_range_and_interval_and_every_client_hears_the_explosion() {
+    let mut rig = Rig::new(&scene(), OnDisconnect::Remove, Limits::default());
+    let (shooter, other) = (rig.connect(), rig.connect());
+    rig.hello(shooter, None);
+    rig.hello(other, None);
+    rig.tick();
+    let (ship, _) = rig.welcome(shooter).expect("welcomed");
+    rig.welcome(other).expect("welcomed");
+    let from = |rig: &Rig| {
+        let e = rig.core.sim().ships().iter().find(|e| e.id == ship).expect("the shooter's ship");
+        [e.ship.sail.x, e.ship.sail.y]
+    };
+    let mut seq = 0;
+    let mut shoot = |rig: &mut Rig, target: [f64; 2]| {
+        seq += 1;
+        rig.handle(Input::Request { client: shooter, message: ClientMessage::Fire(Fire { seq, target }) });
+        rig.out.clear();
+        let sent = rig.now;
+        rig.tick();
+        let t = (sent, rig.now);
+        let explosions: Vec<(ClientId, Event)> = rig
+            .out
+            .drain(..)
+            .filter_map(|o| match o {
+                Output::Send { client, message: ServerMessage::Event(e @ Event::Explosion { .. }) } => {
+                    Some((client, e))
+                }
+                _ => None,
+            })
+            .collect();
+        (rig.core.request_counts(), explosions, t)
+    };
+    // In range: fired, and both clients hear it at the tick's time plus the flight.
+    let p = from(&rig);
+    let target = [p[0] + 240.0, p[1] + 180.0]; // 300 m: one second of flight
+    let (counts, heard, t) = shoot(&mut rig, target);
+    assert_eq!((counts.shots, counts.shots_refused), (1, 0));
+    let clients: Vec<ClientId> = heard.iter().map(|(c, _)| *c).collect();
+    assert!(clients.contains(&shooter) && clients.contains(&other) && clients.len() == 2, "{clients:?}");
+    let Event::Explosion { time_us, position, radius_m, energy_j, .. } = heard[0].1.clone() else { unreachable!() };
+    // Judged at the tick after it arrived: the explosion comes one flight after that tick.
+    let fired = time_us - 1_000_000;
+    assert!(t.0.as_micros() <= fired && fired <= t.1.as_micros(), "explosion at {time_us} us, sent in {t:?}");
+    assert_eq!((position, radius_m, energy_j), (target, 6.0, 2.0e6));
+    // Too soon (a tick later), too far, or at no finite point: refused, heard by nobody.
+    let p = from(&rig);
+    for (wait_us, target) in
+        [(0, [p[0] + 10.0, p[1]]), (1_100_000, [p[0] + 601.0, p[1]]), (1_100_000, [f64::NAN, p[1]])]
+    {
+        rig.advance(wait_us);
+        let before = rig.core.request_counts();
+        let (after, heard, _) = shoot(&mut rig, target);
+        assert_eq!((after.shots, after.shots_refused), (before.shots, before.shots_refused + 1), "{target:?}");
+        assert!(heard.is_empty(), "a refused shot at {target:?} was heard");
+    }
+    // Past the interval, in range again: fired.
+    rig.advance(1_100_000);
+    let p = from(&rig);
+    let (counts, heard, _) = shoot(&mut rig, [p[0] - 50.0, p[1]]);
+    assert_eq!(counts.shots, 2);
+    assert_eq!(heard.len(), 2);
+    // A world edit: this server takes none.
+    rig.handle(Input::Request {
+        client: shooter,
+        message: ClientMessage::EditWorld { world_toml: "[world]\n".into() },
+    });
+    rig.tick();
+    let counts = rig.core.request_counts();
+    assert_eq!((counts.world_edits, counts.world_edits_refused), (0, 1));
+}
