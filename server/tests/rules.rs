@@ -608,12 +608,12 @@ fn shots_are_judged_by_range_and_interval_and_every_client_hears_the_explosion()
     let fired = time_us - 1_000_000;
     assert!(t.0.as_micros() <= fired && fired <= t.1.as_micros(), "explosion at {time_us} us, sent in {t:?}");
     assert_eq!((position, radius_m, energy_j), (target, 6.0, 2.0e6));
-    // Too soon (a tick later), too far, or at no finite point: refused, heard by nobody.
-    let p = from(&rig);
-    for (wait_us, target) in
-        [(0, [p[0] + 10.0, p[1]]), (1_100_000, [p[0] + 601.0, p[1]]), (1_100_000, [f64::NAN, p[1]])]
-    {
+    // Too soon (a tick later), too far (700 m: the ship sails at most a few metres in the
+    // tick), or at no finite point: refused, heard by nobody.
+    for (wait_us, dx) in [(0, 10.0), (1_100_000, 700.0), (1_100_000, f64::NAN)] {
         rig.advance(wait_us);
+        let p = from(&rig);
+        let target = [p[0] + dx, p[1]];
         let before = rig.core.request_counts();
         let (after, heard, _) = shoot(&mut rig, target);
         assert_eq!((after.shots, after.shots_refused), (before.shots, before.shots_refused + 1), "{target:?}");
