@@ -323,7 +323,6 @@ impl Cascade {
     fn step(&self, t: WorldTime, out: &mut BandFields, ws: &mut Workspace) {
         assert!(out.spec.n == self.spec.n && out.set() == self.set, "fields of another band size or field set");
         let n = self.spec.n;
-        let tr = self.set.transforms();
         let w = self.width;
         assert!(ws.fits(self), "a workspace too small for band {}", self.spec.index);
         let time = t.for_phases();
@@ -350,7 +349,7 @@ impl Cascade {
         let inter = &mut inter[..w * n];
         let mut values = [[[0.0f32; 2]; evolve::CHUNK]; 2];
         // One transform at a time, so that its intermediate and output share the cache.
-        for (j, out) in outs.iter_mut().take(tr).enumerate() {
+        for (j, out) in outs.iter_mut().enumerate() {
             // Pass 1: along ky, block by block; stored transposed into the compact columns.
             for b in &self.blocks {
                 let buf = &mut block[..b.local_rows() * n];
