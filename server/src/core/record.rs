@@ -186,3 +186,118 @@ impl ClassRecord {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use swell_shared::buoyancy::{SampleLayout, Ship, ShipClass, ShipInput};
+
+    use super::*;
+
+    fn galleon() -> ShipClass {
+        ShipClass {
+            name: "galleon".into(),
+            length_m: 48.0,
+            beam_m: 13.0,
+            draft_m: 5.0,
+            mass_kg: 1.1e6,
+            block_coefficient: 0.55,
+            layout: SampleLayout::KeelAndBeam { n: 8 },
+        }
+    }
+
+    /// A sailing galleon with every part of its state away from zero (its spring turned
+    /// by the heading, so no quaternion component is trivially 0 or 1).
+    fn record() -> ShipRecord {
+        let mut ship = Ship::new(galleon(), 120.0, -40.0, 0.7).unwrap();
+        ship.sail.speed = 4.5;
+        ship.spring.velocity = [0.1, -0.2, 0.3];
+        ship.spring.angular_velocity = [0.01, 0.02, -0.03];
+        let q = ship.spring.orientation;
+        assert!(q.w != 1.0 && q.v.iter().any(|&c| c != 0.0), "an orientation with a turn: {q:?}");
+        let e = ShipEntity {
+            id: 7,
+            ship,
+            input: ShipInput { helm: -0.25, sail: 0.5 },
+            sea_height_m: 0.4,
+            time_us: 2_500_000,
+        };
+        let r = ShipRecord::of(&e, 3, Some(0xBEEF));
+        assert!(r.validate().is_ok(), "{:?}", r.validate());
+        r
+    }
+
+    /// A record keeps the epoch and token it was made with, its class (a keel-and-beam layout
+    /// as well as a grid) and its clock: the ship it rebuilds runs at the record's time.
+    #[test]
+    fn a_record_rebuilds_its_class_and_its_clock() {
+        let r = record();
+        assert_eq!((r.id, r.epoch, r.token, r.time_us), (7, 3, Some(0xBEEF), 2_500_000));
+        assert_eq!(r.class.layout, (1, 8, 0));
+        let e = r.entity().unwrap();
+        assert_eq!(e.ship.class, galleon());
+        assert_eq!(e.ship.time, 2.5, "the ship's clock is the record's time in seconds");
+        assert_eq!(e.sea_height_m, 0.4);
+        assert_eq!(ShipRecord::of(&e, 3, Some(0xBEEF)), r);
+        let grid = ShipClass { layout: SampleLayout::Grid { along: 6, across: 3 }, ..galleon() };
+        let c = ClassRecord::of(&grid);
+        assert_eq!(c.layout, (0, 6, 3));
+        assert_eq!(c.class(), grid);
+    }
+
+    /// Every damaged value is refused with the ship and the value named, and each bound
+    /// holds up to its edge: a position of 1e9 m, a height of 1e4 m, a rate of 1e4 and an
+    /// orientation within 1e-6 of unit norm pass; just beyond each does not.
+    #[test]
+    fn validation_refuses_each_damaged_value_and_passes_each_edge() {
+        let refused = |f: &dyn Fn(&mut ShipRecord), want: &str| {
+            let mut r = record();
+            f(&mut r);
+            let err = r.validate().expect_err(want);
+            assert!(err.starts_with("ship 7: ") && err.contains(want), "{err:?}, want {want:?}");
+            assert_eq!(r.entity().err(), Some(err), "entity() refuses what validate() refuses");
+        };
+        let passed = |f: &dyn Fn(&mut ShipRecord)| {
+            let mut r = record();
+            f(&mut r);
+            r.validate().unwrap_or_else(|e| panic!("an edge value refused: {e}"));
+        };
+        // Non-finite values, wherever they are.
+        refused(&|r| r.sail[2] = f64::NAN, "non-finite state value NaN");
+        refused(&|r| r.spring_orientation[3] = f64::INFINITY, "non-finite state value inf");
+        refused(&|r| r.pose.roll = f64::NEG_INFINITY, "non-finite state value -inf");
+        refused(&|r| r.sea_height_m = f64::NAN, "non-finite");
+        refused(&|r| r.input[1] = f64::NAN, "non-finite");
+        // Positions: the sailing state's, the pose's and the spring's.
+        passed(&|r| r.sail[0] = -1e9);
+        refused(&|r| r.sail[1] = 1.000_001e9, "position beyond 1e9 m");
+        refused(&|r| r.pose.position[0] = -1.000_001e9, "position beyond 1e9 m");
+        refused(&|r| r.spring_position[1] = 1.000_001e9, "position beyond 1e9 m");
+        // Heights.
+        passed(&|r| {
+            r.spring_position[2] = -1e4;
+            r.pose.position[2] = 1e4;
+        });
+        refused(&|r| r.spring_position[2] = 10_000.5, "height 10000.5 m beyond 1e4 m");
+        refused(&|r| r.pose.position[2] = -10_000.5, "height -10000.5 m beyond 1e4 m");
+        // Rates: the spring's and the sailing speed.
+        passed(&|r| {
+            r.spring_velocity[0] = 1e4;
+            r.spring_angular_velocity[2] = -1e4;
+            r.sail[3] = 1e4;
+        });
+        refused(&|r| r.spring_velocity[2] = -10_001.0, "speed or turn rate -10001 beyond 1e4");
+        refused(&|r| r.spring_angular_velocity[0] = 10_001.0, "speed or turn rate 10001 beyond 1e4");
+        refused(&|r| r.sail[3] = 10_001.0, "speed or turn rate 10001 beyond 1e4");
+        // The orientation's norm.
+        let scale = |s: f64| move |r: &mut ShipRecord| r.spring_orientation.iter_mut().for_each(|q| *q *= s);
+        passed(&scale(1.0 + 0.9e-6));
+        passed(&scale(1.0 - 0.9e-6));
+        refused(&scale(1.0 + 2e-6), "spring_orientation has norm 1.00000");
+        refused(&scale(0.5), "spring_orientation has norm 0.");
+        // The tuning and the class.
+        refused(&|r| r.spring_params.half_life_s = -1.0, "spring.half_life_s = -1");
+        refused(&|r| r.sail_params.max_speed_mps = 101.0, "sail_params.max_speed_mps = 101");
+        refused(&|r| r.class.dimensions_m[1] = 60.0, "beam_m");
+        refused(&|r| r.class.layout = (1, 1, 0), "ship.layout.n = 1");
+    }
+}
