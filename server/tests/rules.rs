@@ -634,3 +634,125 @@ fn shots_are_judged_by_range_and_interval_and_every_client_hears_the_explosion()
     let counts = rig.core.request_counts();
     assert_eq!((counts.world_edits, counts.world_edits_refused), (0, 1));
 }
+
+/// A shutdown tells each welcomed client once, with its reason, and nobody still joining;
+/// after it no connection is admitted and the core asks for no more timeouts.
+#[test]
+fn a_shutdown_tells_every_welcomed_client_once_and_admits_no_one() {
+    let mut rig = Rig::new(&scene(), OnDisconnect::Remove, Limits::default());
+    let (a, b, joining, silent) = (rig.connect(), rig.connect(), rig.connect(), rig.connect());
+    for c in [a, b] {
+        rig.hello(c, None);
+    }
+    rig.tick();
+    assert!(rig.welcome(a).is_some() && rig.welcome(b).is_some());
+    rig.hello(joining, None); // its Hello waits for the next tick
+    rig.out.clear();
+    assert!(rig.core.poll_timeout().is_some() && !rig.core.is_shut_down());
+    let told = |rig: &Rig| -> Vec<(ClientId, String)> {
+        rig.out
+            .iter()
+            .filter_map(|o| match o {
+                Output::Send { client, message: ServerMessage::Event(Event::ServerShutdown { reason }) } => {
+                    Some((*client, reason.clone()))
+                }
+                _ => None,
+            })
+            .collect()
+    };
+    rig.handle(Input::Shutdown { reason: "maintenance at noon".into() });
+    let mut want = vec![(a, "maintenance at noon".to_string()), (b, "maintenance at noon".to_string())];
+    want.sort();
+    let mut got = told(&rig);
+    got.sort();
+    assert_eq!(got, want, "the welcomed clients, each once; not {joining:?} or {silent:?}");
+    rig.handle(Input::Shutdown { reason: "again".into() });
+    assert_eq!(told(&rig).len(), 2, "a second shutdown tells nobody again");
+    assert!(rig.core.is_shut_down());
+    assert_eq!(rig.core.poll_timeout(), None);
+    let remote = SocketAddr::new(IpAddr::V4(Ipv4Addr::new(192, 0, 2, 9)), 4000);
+    assert_eq!(rig.core.admit(rig.now, remote, true), Admission::Refuse("the server is shutting down"));
+}
+
+/// A connection steers its ship with the newest input it sent, sanitised; an input sent
+/// before its Welcome, or older than one taken, steers nothing.
+#[test]
+fn only_the_newest_input_steers_and_only_once_welcomed() {
+    let mut rig = Rig::new(&scene(), OnDisconnect::Remove, Limits::default());
+    let c = rig.connect();
+    rig.hello(c, None);
+    let input = |rig: &mut Rig, seq: u32, helm: f32, sail: f32| {
+        let message = ClientMessage::Input(InputMsg { seq, helm, sail, ack: None });
+        rig.handle(Input::Datagram { client: c, message, received: rig.now });
+    };
+    input(&mut rig, 9, 0.9, 0.9); // still joining
+    rig.tick();
+    let (ship, _) = rig.welcome(c).expect("welcomed");
+    let steer = |rig: &Rig| {
+        let e = rig.core.sim().ships().iter().find(|e| e.id == ship).expect("its ship");
+        (e.input.helm, e.input.sail)
+    };
+    let start = steer(&rig);
+    assert_ne!(start, (0.9f32 as f64, 0.9f32 as f64), "an input before the Welcome steered the ship");
+    input(&mut rig, 3, 0.5, 0.25);
+    rig.tick();
+    assert_eq!(steer(&rig), (0.5, 0.25));
+    input(&mut rig, 2, -0.5, 1.0); // older than the one taken
+    rig.tick();
+    assert_eq!(steer(&rig), (0.5, 0.25), "an older input steered the ship");
+    input(&mut rig, 3, -0.5, 1.0); // the same seq again
+    rig.tick();
+    assert_eq!(steer(&rig), (0.5, 0.25), "a repeated input steered the ship");
+    // Two in one tick: the newer wins whatever the order they arrive in.
+    input(&mut rig, 6, -0.75, 0.5);
+    input(&mut rig, 5, 0.75, 0.5);
+    rig.tick();
+    assert_eq!(steer(&rig), (-0.75, 0.5));
+    input(&mut rig, 7, f32::NAN, 7.0);
+    rig.tick();
+    assert_eq!(steer(&rig), (0.0, 1.0), "a non-finite helm is 0 and the sail at most 1");
+    input(&mut rig, 8, -3.0, -2.0);
+    rig.tick();
+    assert_eq!(steer(&rig), (-1.0, 0.0));
+}
+
+/// An address's cap counts its handshakes still in progress as well as its connections,
+/// and a handshake that ends frees its place; a connection the core never admitted (the
+/// in-process harness makes them) is held to the same caps, and the ids handed out after it
+/// never repeat its id.
+#[test]
+fn handshakes_in_progress_count_against_their_address() {
+    let limits =
+        Limits { max_clients: 40, max_clients_per_address: 3, max_handshakes: 12, retry_above: 100, stall_us: 5_000_000 };
+    let mut rig = Rig::new(&scene(), OnDisconnect::Remove, limits);
+    let ip = IpAddr::V4(Ipv4Addr::new(198, 51, 100, 7));
+    let remote = |port: u16| SocketAddr::new(ip, port);
+    let accept = |a: Admission| match a {
+        Admission::Accept(c) => c,
+        other => panic!("refused: {other:?}"),
+    };
+    let pending: Vec<ClientId> = (0..3).map(|k| accept(rig.core.admit(rig.now, remote(4000 + k), true))).collect();
+    let full = Admission::Refuse("too many connections from this address");
+    assert_eq!(rig.core.admit(rig.now, remote(4100), true), full, "three handshakes in progress");
+    // One handshake done: still three from the address.
+    rig.handle(Input::Connected { client: pending[0], remote: remote(4000), max_datagram: 1200 });
+    assert_eq!(rig.core.admit(rig.now, remote(4101), true), full, "a connection and two handshakes");
+    // One that fails in its handshake frees its place.
+    rig.handle(Input::Disconnected { client: pending[1] });
+    let again = accept(rig.core.admit(rig.now, remote(4102), true));
+    assert!(again > pending[2], "ids in order: {again:?} after {pending:?}");
+    // A connection never admitted, from the full address: closed. From another: taken, and
+    // the next id handed out is past its id.
+    let stranger = ClientId(again.0 + 500);
+    rig.handle(Input::Connected { client: stranger, remote: remote(4200), max_datagram: 1200 });
+    assert!(rig.closed(stranger), "an unadmitted connection past its address's cap");
+    let elsewhere = SocketAddr::new(IpAddr::V4(Ipv4Addr::new(198, 51, 100, 8)), 4000);
+    let outsider = ClientId(again.0 + 900);
+    rig.handle(Input::Connected { client: outsider, remote: elsewhere, max_datagram: 1200 });
+    assert!(!rig.closed(outsider));
+    rig.hello(outsider, None);
+    rig.tick();
+    assert!(rig.welcome(outsider).is_some(), "the unadmitted connection plays");
+    let next = accept(rig.core.admit(rig.now, elsewhere, true));
+    assert!(next > outsider, "{next:?} handed out after a connection numbered {outsider:?}");
+}
