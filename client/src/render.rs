@@ -130,6 +130,10 @@ pub struct SeaRenderer {
     turbidity: f64,
     /// Cloud cover (from the wind: a gale's overcast).
     cloud: f64,
+    /// The bits of the sun's elevation, the turbidity and the cloud cover that
+    /// `uniform.sky` was built for (an overcast sky integrates its hemisphere, 38 us, so
+    /// it is built again only when one of them changes).
+    sky_for: Option<[u64; 3]>,
     depth: wgpu::TextureView,
     size: (u32, u32),
     uniform: FrameUniform,
@@ -281,6 +285,7 @@ impl SeaRenderer {
             wind: wind_of(world),
             turbidity: turbidity_for_wind(f64::from(wind_of(world).1)),
             cloud: cloud_cover_for_wind(f64::from(wind_of(world).1)),
+            sky_for: None,
             depth,
             size,
             uniform,
@@ -365,7 +370,11 @@ impl SeaRenderer {
         u.view_proj = vp.to_cols_array_2d();
         u.inv_view_proj = vp.inverse().to_cols_array_2d();
         u.camera = [eye.x, eye.y, eye.z, (view.fov_y / h) as f32];
-        u.sky = sky_uniform(view.sun_elevation, self.turbidity, self.cloud);
+        let sky_for = [view.sun_elevation.to_bits(), self.turbidity.to_bits(), self.cloud.to_bits()];
+        if self.sky_for != Some(sky_for) {
+            u.sky = sky_uniform(view.sun_elevation, self.turbidity, self.cloud);
+            self.sky_for = Some(sky_for);
+        }
         u.sun_dir = [sun[0], sun[1], sun[2], 1.0];
         // The grid's wedge covers the view, and widens to a full circle as the camera looks
         // down (the ground under a steep view reaches behind the camera's heading).
@@ -575,5 +584,48 @@ impl SeaRenderer {
             }
             None => Vec::new(),
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use swell_shared::planner::Role;
+
+    use super::*;
+
+    /// The frame's sky is the sky of the sun and the weather of the moment: kept while they
+    /// hold (the camera moving changes nothing), built again when the sun moves or a world
+    /// edit changes the wind. The storm's is overcast, the case whose uniform integrates
+    /// the hemisphere. Needs an adapter (lavapipe in CI).
+    #[test]
+    fn the_sky_follows_the_sun_and_the_weather() {
+        let gpu = Gpu::headless().expect("a GPU adapter (install mesa-vulkan-drivers for lavapipe)");
+        let scene = |text: &str, name: &str| swell_shared::scene::parse(text, name).unwrap();
+        let storm = scene(include_str!("../../scenes/storm.toml"), "storm");
+        let calm = scene(include_str!("../../scenes/calm_lake.toml"), "calm_lake");
+        let plan = |s: &swell_shared::scene::Scene| RolePlan::full(&s.world, Role::Client).unwrap();
+        let format = wgpu::TextureFormat::Rgba8UnormSrgb;
+        let mut r = SeaRenderer::with_plan(gpu, &storm.world, &plan(&storm), format, (64, 36)).unwrap();
+        let sky = |r: &SeaRenderer| bytemuck::bytes_of(&r.uniform.sky).to_vec();
+        let want = |e: f64, t: f64, c: f64| bytemuck::bytes_of(&sky_uniform(e, t, c)).to_vec();
+        let mut view = View { sun_elevation: 0.4, ..View::default() };
+        r.update(&view);
+        assert!(r.cloud > 0.0, "the storm is overcast");
+        let overcast = want(0.4, r.turbidity, r.cloud);
+        assert_eq!(sky(&r), overcast);
+        view.camera[0] += 25.0;
+        view.yaw += 0.5;
+        r.update(&view);
+        assert_eq!(sky(&r), overcast, "the camera moved");
+        view.sun_elevation = 0.1;
+        r.update(&view);
+        assert_eq!(sky(&r), want(0.1, r.turbidity, r.cloud));
+        assert_ne!(sky(&r), overcast, "the sun moved");
+        let low_overcast = sky(&r);
+        r.set_world(&calm.world, &plan(&calm)).unwrap();
+        r.update(&view);
+        assert_eq!(r.cloud, 0.0, "the calm lake's sky is clear");
+        assert_eq!(sky(&r), want(0.1, r.turbidity, 0.0));
+        assert_ne!(sky(&r), low_overcast, "the weather changed");
     }
 }

@@ -128,7 +128,8 @@ pub fn cloud_cover_for_wind(wind_mps: f64) -> f64 {
 /// channel) and zenith luminance `yz` (kcd/m^2) for a sun at zenith angle `theta_s`, plus the
 /// direct sun's `sun_klux` on its disk's normal: the sky's part by the midpoint rule over the
 /// hemisphere (16 x 32 cells: within 0.11% of 64 x 128 for a gale's sky, at 38 us rather than
-/// 555 us in a release build, since the renderer builds the uniform every frame).
+/// 555 us in a release build; the renderer builds the uniform again only when the sun or the
+/// weather changes, which the panel's sun controls do every frame while they are held).
 fn clear_horizontal_illuminance(p: [f64; 5], yz: f64, theta_s: f64, sun_klux: f64) -> f64 {
     let (nt, np) = (16, 32);
     let (dt, dp) = (std::f64::consts::FRAC_PI_2 / nt as f64, std::f64::consts::TAU / np as f64);

@@ -722,8 +722,13 @@ fn only_the_newest_input_steers_and_only_once_welcomed() {
 /// never repeat its id.
 #[test]
 fn handshakes_in_progress_count_against_their_address() {
-    let limits =
-        Limits { max_clients: 40, max_clients_per_address: 3, max_handshakes: 12, retry_above: 100, stall_us: 5_000_000 };
+    let limits = Limits {
+        max_clients: 40,
+        max_clients_per_address: 3,
+        max_handshakes: 12,
+        retry_above: 100,
+        stall_us: 5_000_000,
+    };
     let mut rig = Rig::new(&scene(), OnDisconnect::Remove, limits);
     let ip = IpAddr::V4(Ipv4Addr::new(198, 51, 100, 7));
     let remote = |port: u16| SocketAddr::new(ip, port);
