@@ -567,8 +567,10 @@ fn the_welcome_stays_small_in_a_world_of_five_thousand_ships() {
 fn shots_are_judged_by_range_and_interval_and_every_client_hears_the_explosion() {
     let mut rig = Rig::new(&scene(), OnDisconnect::Remove, Limits::default());
     let (shooter, other) = (rig.connect(), rig.connect());
-    rig.hello(shooter, None);
+    // The second player placed: its ship is off both axes (the first starts on y = 0, where a
+    // distance with the y terms' sign wrong measures the same).
     rig.hello(other, None);
+    rig.hello(shooter, None);
     rig.tick();
     let (ship, _) = rig.welcome(shooter).expect("welcomed");
     rig.welcome(other).expect("welcomed");
@@ -598,6 +600,7 @@ fn shots_are_judged_by_range_and_interval_and_every_client_hears_the_explosion()
     };
     // In range: fired, and both clients hear it at the tick's time plus the flight.
     let p = from(&rig);
+    assert!(p[0].abs() > 20.0 && p[1].abs() > 20.0, "the shooter starts off the axes: {p:?}");
     let target = [p[0] + 240.0, p[1] + 180.0]; // 300 m: one second of flight
     let (counts, heard, t) = shoot(&mut rig, target);
     assert_eq!((counts.shots, counts.shots_refused), (1, 0));
