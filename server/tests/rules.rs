@@ -606,7 +606,9 @@ fn shots_are_judged_by_range_and_interval_and_every_client_hears_the_explosion()
     assert_eq!((counts.shots, counts.shots_refused), (1, 0));
     let clients: Vec<ClientId> = heard.iter().map(|(c, _)| *c).collect();
     assert!(clients.contains(&shooter) && clients.contains(&other) && clients.len() == 2, "{clients:?}");
-    let Event::Explosion { time_us, position, radius_m, energy_j, .. } = heard[0].1.clone() else { unreachable!() };
+    let Event::Explosion { id: first_id, time_us, position, radius_m, energy_j } = heard[0].1.clone() else {
+        unreachable!()
+    };
     // Judged at the tick after it arrived: the explosion comes one flight after that tick.
     let fired = time_us - 1_000_000;
     assert!(t.0.as_micros() <= fired && fired <= t.1.as_micros(), "explosion at {time_us} us, sent in {t:?}");
@@ -628,6 +630,9 @@ fn shots_are_judged_by_range_and_interval_and_every_client_hears_the_explosion()
     let (counts, heard, _) = shoot(&mut rig, [p[0] - 50.0, p[1]]);
     assert_eq!(counts.shots, 2);
     assert_eq!(heard.len(), 2);
+    // A new event id: a client takes each explosion once, by its id.
+    let ids: Vec<u64> = heard.iter().map(|(_, e)| if let Event::Explosion { id, .. } = e { *id } else { 0 }).collect();
+    assert!(ids.iter().all(|&id| id != first_id) && ids[0] == ids[1], "ids {ids:?} after {first_id}");
     // A world edit: this server takes none.
     rig.handle(Input::Request {
         client: shooter,

@@ -61,8 +61,9 @@ impl Server {
         };
         let r = &mut self.requests;
         let dist = ((fire.target[0] - from[0]).powi(2) + (fire.target[1] - from[1]).powi(2)).sqrt();
-        let soon =
-            r.last_shot.get(&ship).is_some_and(|l| (t.as_micros() - l.as_micros()) as f64 * 1e-6 < FIRE_INTERVAL_S);
+        // The table holds exactly the ships that fired within the interval before `t`
+        // (`forget_old_shots` ran at this tick's time).
+        let soon = r.last_shot.contains_key(&ship);
         // A NaN distance (from a non-finite target) is out of range too.
         if dist.is_nan() || dist > FIRE_RANGE_M || soon {
             r.counts.shots_refused += 1;
