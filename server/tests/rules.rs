@@ -44,12 +44,17 @@ struct Rig {
 
 impl Rig {
     fn new(scene: &Scene, on_disconnect: OnDisconnect, limits: Limits) -> Rig {
+        Rig::taking_edits(scene, on_disconnect, limits, false)
+    }
+
+    /// [`Rig::new`], taking world edits or not.
+    fn taking_edits(scene: &Scene, on_disconnect: OnDisconnect, limits: Limits, allow_world_edits: bool) -> Rig {
         let now = WorldTime::from_micros(1_000_000_000);
         let sim = Simulation::new(scene, now).unwrap();
         let scene_ships = sim.ships().len();
         let config = Config {
             tick_us: TICK_US,
-            allow_world_edits: false,
+            allow_world_edits,
             epoch_unix_us: 0,
             secret: [7; 32],
             limits,
@@ -768,4 +773,69 @@ fn handshakes_in_progress_count_against_their_address() {
     assert!(rig.welcome(outsider).is_some(), "the unadmitted connection plays");
     let next = accept(rig.core.admit(rig.now, elsewhere, true));
     assert!(next > outsider, "{next:?} handed out after a connection numbered {outsider:?}");
+}
+
+/// A world edit is taken only by a server started to take them, from a welcomed client:
+/// every client hears the new world from the next microsecond, and the simulation runs it.
+/// One that changes the seed, or does not parse, is refused, counted, heard by nobody, and
+/// leaves the world as it was.
+#[test]
+fn a_world_edit_is_taken_only_where_allowed_and_never_changes_the_seed() {
+    let scene = scene();
+    let mut calmer = scene.world.clone();
+    calmer.choppiness = 0.5;
+    assert_ne!(calmer.choppiness, scene.world.choppiness);
+    let edit = scene::world_to_toml(&calmer).unwrap();
+    let reseeded =
+        scene::world_to_toml(&swell_shared::WorldParams { seed: calmer.seed + 1, ..calmer.clone() }).unwrap();
+    for allow in [false, true] {
+        let mut rig = Rig::taking_edits(&scene, OnDisconnect::Remove, Limits::default(), allow);
+        let (a, b) = (rig.connect(), rig.connect());
+        rig.hello(a, None);
+        rig.hello(b, None);
+        rig.tick();
+        assert!(rig.welcome(a).is_some() && rig.welcome(b).is_some());
+        let send = |rig: &mut Rig, world_toml: &str| {
+            rig.handle(Input::Request {
+                client: a,
+                message: ClientMessage::EditWorld { world_toml: world_toml.into() },
+            });
+            rig.out.clear();
+            rig.tick();
+            let heard: Vec<(ClientId, i64, String)> = rig
+                .out
+                .iter()
+                .filter_map(|o| match o {
+                    Output::Send {
+                        client,
+                        message: ServerMessage::Event(Event::WorldChanged { time_us, world_toml, .. }),
+                    } => Some((*client, *time_us, world_toml.clone())),
+                    _ => None,
+                })
+                .collect();
+            let c = rig.core.request_counts();
+            (heard, (c.world_edits, c.world_edits_refused), rig.core.sim().world().choppiness, rig.now)
+        };
+        let (heard, counts, choppiness, tick) = send(&mut rig, &edit);
+        if allow {
+            assert_eq!(counts, (1, 0));
+            assert_eq!(choppiness, 0.5, "the simulation runs the new world");
+            let from = tick.as_micros() + 1;
+            let mut clients: Vec<ClientId> = heard.iter().map(|h| h.0).collect();
+            clients.sort();
+            assert_eq!(clients, vec![a.min(b), a.max(b)], "every client hears it");
+            assert!(heard.iter().all(|h| h.1 == from && h.2 == edit), "{heard:?}, want from {from} us");
+        } else {
+            assert_eq!(counts, (0, 1), "a server started without --allow-world-edits");
+            assert_eq!(choppiness, scene.world.choppiness);
+            assert!(heard.is_empty());
+        }
+        let before = (counts.0, choppiness);
+        for bad in [reseeded.as_str(), "[world]\nnot toml at all = = =", "choppiness = -3.0"] {
+            let (heard, counts, choppiness, _) = send(&mut rig, bad);
+            assert!(heard.is_empty(), "a refused edit was heard: {bad:?}");
+            assert_eq!((counts.0, choppiness), before, "a refused edit changed the world: {bad:?}");
+        }
+        assert_eq!(rig.core.request_counts().world_edits_refused, if allow { 3 } else { 4 });
+    }
 }
