@@ -5,7 +5,7 @@
 
 use std::net::{IpAddr, Ipv4Addr, SocketAddr};
 
-use swell_server::core::limits::{ABUSE_LIMIT, SHOT_RATE};
+use swell_server::core::limits::{ABUSE_LIMIT, EDIT_RATE, PING_RATE, SHOT_RATE};
 use swell_server::core::players::{MAX_KEPT_PER_ADDRESS, MIN_PLAY_US};
 use swell_server::core::{Admission, ClientId, Config, Input, Limits, Output, Replication, Server};
 use swell_server::sim::Simulation;
@@ -838,4 +838,37 @@ fn a_world_edit_is_taken_only_where_allowed_and_never_changes_the_seed() {
         }
         assert_eq!(rig.core.request_counts().world_edits_refused, if allow { 3 } else { 4 });
     }
+}
+
+/// Clock pings and world edits are held to their own rates, as shots and inputs are: a
+/// burst of pings is answered up to the bucket's burst and then counts as abuse until the
+/// connection ends; of a burst of world edits only the bucket's burst reaches phase 3.
+#[test]
+fn pings_and_world_edits_are_held_to_their_rates() {
+    let mut rig = Rig::new(&scene(), OnDisconnect::Remove, Limits::default());
+    let c = rig.connect();
+    rig.hello(c, None);
+    rig.tick();
+    rig.welcome(c).expect("welcomed");
+    for _ in 0..10 {
+        let message = ClientMessage::EditWorld { world_toml: "[world]\n".into() };
+        rig.handle(Input::Request { client: c, message });
+    }
+    rig.tick();
+    let counts = rig.core.request_counts();
+    assert_eq!(counts.world_edits_refused, u64::from(EDIT_RATE.burst), "edits judged of 10 sent at once");
+    assert!(!rig.closed(c), "10 edits is not yet abuse");
+    rig.out.clear();
+    let mut sent = 0u32;
+    while !rig.closed(c) && sent < 10_000 {
+        let message = ClientMessage::Ping(ClockPing { client_send_us: 0, seq: sent });
+        rig.handle(Input::Datagram { client: c, message, received: rig.now });
+        sent += 1;
+    }
+    let pongs = rig.out.iter().filter(|o| matches!(o, Output::Datagram { client, .. } if *client == c)).count();
+    assert_eq!(pongs, PING_RATE.burst as usize, "pings answered of {sent} at one instant");
+    assert!(rig.closed(c), "a flood of pings never closed the connection");
+    // Closed at the first offence past the limit: the edits' four offences were forgiven over
+    // the tick since (40 a second), so the pings over the burst make the whole score.
+    assert_eq!(sent - PING_RATE.burst, ABUSE_LIMIT as u32 + 1, "closed after {sent} pings");
 }
