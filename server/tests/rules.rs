@@ -614,9 +614,10 @@ fn shots_are_judged_by_range_and_interval_and_every_client_hears_the_explosion()
     let Event::Explosion { id: first_id, time_us, position, radius_m, energy_j } = heard[0].1.clone() else {
         unreachable!()
     };
-    // Judged at the tick after it arrived: the explosion comes one flight after that tick.
-    let fired = time_us - 1_000_000;
-    assert!(t.0.as_micros() <= fired && fired <= t.1.as_micros(), "explosion at {time_us} us, sent in {t:?}");
+    // Judged at the tick after it arrived (the ship at rest, where it was): the explosion
+    // comes exactly one flight of 300 m after that tick.
+    assert_eq!(from(&rig), p, "the shooter's ship moved");
+    assert_eq!(time_us, t.1.as_micros() + 1_000_000, "explosion at {time_us} us, sent in {t:?}");
     assert_eq!((position, radius_m, energy_j), (target, 6.0, 2.0e6));
     // Too soon (a tick later), too far (700 m: the ship sails at most a few metres in the
     // tick), or at no finite point: refused, heard by nobody.
