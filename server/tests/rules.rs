@@ -873,3 +873,79 @@ fn pings_and_world_edits_are_held_to_their_rates() {
     // the tick since (40 a second), so the pings over the burst make the whole score.
     assert_eq!(sent - PING_RATE.burst, ABUSE_LIMIT as u32 + 1, "closed after {sent} pings");
 }
+
+/// A ship that leaves the world is `ShipRemoved` to each welcomed client that was told of
+/// it, once, naming the newest snapshot tick that client was sent; not to a client never
+/// told of it (never heard on the datagram path, so never sent a snapshot), nor to one
+/// whose connection the core ended and the driver has not yet closed. Every connection is
+/// counted from its handshake until it is gone.
+#[test]
+fn a_ship_that_leaves_is_removed_only_from_the_views_that_held_it() {
+    let mut rig = Rig::new(&scene(), OnDisconnect::Remove, Limits::default());
+    let clients: Vec<ClientId> = (0..4).map(|_| rig.connect()).collect();
+    assert_eq!(rig.core.client_count(), 4, "connections before their Hello");
+    for &c in &clients {
+        rig.hello(c, None);
+    }
+    rig.tick();
+    let ships: Vec<u32> = clients.iter().map(|&c| rig.welcome(c).expect("welcomed").0).collect();
+    let (a, b, ended, quiet) = (clients[0], clients[1], clients[2], clients[3]);
+    for &c in &[a, b, ended] {
+        rig.ping(c);
+    }
+    for _ in 0..3 {
+        rig.tick();
+    }
+    let told = |rig: &Rig, c: ClientId, ship: u32| {
+        rig.out.iter().any(|o| {
+            matches!(o, Output::Send { client, message: ServerMessage::Event(Event::ShipClasses { ships }) }
+                if *client == c && ships.iter().any(|s| s.id == ship))
+        })
+    };
+    let newest_tick = |rig: &Rig, c: ClientId| {
+        rig.out
+            .iter()
+            .filter_map(|o| match o {
+                Output::Datagram { client, bytes } if *client == c => match codec::decode::<ServerMessage>(bytes) {
+                    Ok(ServerMessage::Snapshot(s)) => Some(s.tick),
+                    _ => None,
+                },
+                _ => None,
+            })
+            .max()
+    };
+    let gone = ships[1];
+    assert!(told(&rig, a, gone) && told(&rig, ended, gone), "the test needs the ship in both views");
+    assert!(!told(&rig, quiet, gone) && newest_tick(&rig, quiet).is_none(), "a connection never heard was sent a view");
+    rig.handle(Input::Unframed { client: ended });
+    assert!(rig.closed(ended));
+    assert_eq!(rig.core.client_count(), 4, "an ended connection is counted until the driver closes it");
+    rig.tick(); // the ended connection's ship departs
+    assert!(!rig.has_ship(ships[2]));
+    let a_newest = newest_tick(&rig, a).expect("snapshots to a client heard");
+    assert!(a_newest > 0);
+    rig.out.clear();
+    rig.handle(Input::Disconnected { client: b });
+    assert_eq!(rig.core.client_count(), 3);
+    let removed = |rig: &Rig, c: ClientId| -> Vec<(u32, u64)> {
+        rig.out
+            .iter()
+            .filter_map(|o| match o {
+                Output::Send { client, message: ServerMessage::Event(Event::ShipRemoved { id, tick }) }
+                    if *client == c =>
+                {
+                    Some((*id, *tick))
+                }
+                _ => None,
+            })
+            .collect()
+    };
+    for _ in 0..3 {
+        rig.tick();
+    }
+    assert!(!rig.has_ship(gone), "the remove rule keeps no ship");
+    assert_eq!(removed(&rig, a), vec![(gone, a_newest)], "told once, with the newest tick it was sent");
+    assert_eq!(removed(&rig, ended), vec![], "an ended connection was told");
+    assert_eq!(removed(&rig, quiet), vec![], "a client never told of the ship was told it left");
+    assert_eq!(removed(&rig, b), vec![]);
+}
