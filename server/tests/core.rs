@@ -310,3 +310,28 @@ mod properties {
         }
     }
 }
+
+/// A ship handed on releases only its own player's session on the source. The migrating
+/// player keeps its source connection open a while, as a real client does until it hangs
+/// up: the source sends it nothing more (no snapshot, no event). A second player on the
+/// same cell, at rest, plays on and is served its snapshots.
+#[test]
+fn a_handoff_releases_only_the_migrating_players_session() {
+    let mut net = Net::new(2, 11);
+    net.run_ms(500);
+    let leaving = net.join(0, 0.0, 1.0);
+    net.players[leaving].linger = true;
+    let staying = net.join(0, 0.0, 0.0);
+    run_until(&mut net, 2_000, "welcomes", |n| n.players.iter().all(|p| p.ship.is_some()));
+    run_until(&mut net, 20_000, "the handoff", |n| n.players[leaving].migrations == 1);
+    assert!(net.players[leaving].lingering.is_some(), "the source's connection is still open");
+    let before = net.players[staying].snapshots;
+    net.run_ms(2_000);
+    assert_eq!(net.players[leaving].after_migrate, 0, "the source went on serving a player it handed on");
+    assert_eq!(net.players[staying].at.map(|a| a.0), Some(0), "the staying player left cell 0");
+    // 20 snapshots in 2 s at 10 Hz.
+    let served = net.players[staying].snapshots - before;
+    assert!(served >= 15, "the staying player was served {served} snapshots in 2 s after the handoff");
+    net.hang_up_source(leaving);
+    landed_on_cell_1(&mut net, leaving, 1);
+}

@@ -7,6 +7,7 @@ use std::net::{IpAddr, Ipv4Addr, SocketAddr};
 
 use swell_server::core::limits::{ABUSE_LIMIT, EDIT_RATE, PING_RATE, SHOT_RATE};
 use swell_server::core::players::{MAX_KEPT_PER_ADDRESS, MIN_PLAY_US};
+use swell_server::core::sessions::{HELLO_TIMEOUT_US, MAX_QUEUED_REQUESTS};
 use swell_server::core::{Admission, ClientId, Config, Input, Limits, Output, Replication, Server};
 use swell_server::sim::Simulation;
 use swell_shared::net::codec;
@@ -765,6 +766,10 @@ fn handshakes_in_progress_count_against_their_address() {
     let stranger = ClientId(again.0 + 500);
     rig.handle(Input::Connected { client: stranger, remote: remote(4200), max_datagram: 1200 });
     assert!(rig.closed(stranger), "an unadmitted connection past its address's cap");
+    // Told again of a connection it holds, with that connection's address at its cap, the
+    // core changes nothing: the connection is not counted twice, nor closed.
+    rig.handle(Input::Connected { client: pending[0], remote: remote(4000), max_datagram: 1200 });
+    assert!(!rig.closed(pending[0]), "a connection closed for being told of twice");
     let elsewhere = SocketAddr::new(IpAddr::V4(Ipv4Addr::new(198, 51, 100, 8)), 4000);
     let outsider = ClientId(again.0 + 900);
     rig.handle(Input::Connected { client: outsider, remote: elsewhere, max_datagram: 1200 });
@@ -948,4 +953,72 @@ fn a_ship_that_leaves_is_removed_only_from_the_views_that_held_it() {
     assert_eq!(removed(&rig, ended), vec![], "an ended connection was told");
     assert_eq!(removed(&rig, quiet), vec![], "a client never told of the ship was told it left");
     assert_eq!(removed(&rig, b), vec![]);
+}
+
+/// A tick that comes late (an overloaded server) lets a client's buckets refill past what
+/// one tick's interval allows; its queue of shots and world edits still holds only
+/// `MAX_QUEUED_REQUESTS`, and phase 3 judges that many, not one more: of world edits, then
+/// of shots.
+#[test]
+fn a_late_tick_judges_only_a_full_queue_of_requests() {
+    let mut rig = Rig::new(&scene(), OnDisconnect::Remove, Limits::default());
+    let c = rig.connect();
+    rig.hello(c, None);
+    rig.tick();
+    rig.welcome(c).expect("welcomed");
+    let edit = ClientMessage::EditWorld { world_toml: "[world]\n".into() };
+    let shot = ClientMessage::Fire(Fire { seq: 1, target: [0.0, 0.0] });
+    for (message, rate) in [(edit, EDIT_RATE), (shot, SHOT_RATE)] {
+        // The bucket's burst, then one at the bucket's rate for six seconds with no tick
+        // run: every one is within the rate.
+        let mut sent = 0;
+        for k in 0..rate.burst + 6 * rate.per_s {
+            if k >= rate.burst {
+                rig.now = WorldTime::from_micros(rig.now.as_micros() + 1_000_000 / i64::from(rate.per_s));
+            }
+            rig.handle(Input::Request { client: c, message: message.clone() });
+            sent += 1;
+        }
+        assert!(sent > MAX_QUEUED_REQUESTS as u32 + 1, "the test needs more than the queue holds");
+        assert!(!rig.closed(c), "requests within the rate are no offence");
+        let before = rig.core.request_counts();
+        rig.tick();
+        let after = rig.core.request_counts();
+        let judged = (after.world_edits_refused - before.world_edits_refused)
+            + (after.shots + after.shots_refused - before.shots - before.shots_refused);
+        assert_eq!(judged, MAX_QUEUED_REQUESTS as u64, "judged of {sent} queued");
+    }
+}
+
+/// A connection's deadlines are kept to the microsecond, not to the next tick: a Hello due,
+/// or a blocked stream's patience, that falls between two ticks is the core's next timeout,
+/// and the connection is closed at that instant.
+#[test]
+fn deadlines_between_ticks_are_kept_to_the_microsecond() {
+    let limits = Limits::default();
+    let mut rig = Rig::new(&scene(), OnDisconnect::Remove, limits);
+    rig.tick();
+    rig.advance(37_000); // off the tick grid
+    let silent = rig.connect();
+    let due = WorldTime::from_micros(rig.now.as_micros() + HELLO_TIMEOUT_US);
+    assert_ne!(due.as_micros() % TICK_US, 0, "the test needs a deadline between ticks");
+    rig.advance(HELLO_TIMEOUT_US - 1);
+    assert!(!rig.closed(silent), "closed before its Hello was due");
+    assert_eq!(rig.core.poll_timeout(), Some(due), "the Hello's deadline is the next timeout");
+    rig.advance(1);
+    assert!(rig.closed(silent), "not closed when its Hello was due");
+
+    let slow = rig.connect();
+    rig.hello(slow, None);
+    rig.tick();
+    rig.welcome(slow).expect("welcomed");
+    rig.advance(29_000);
+    rig.handle(Input::StreamBlocked { client: slow, lost: false });
+    let due = WorldTime::from_micros(rig.now.as_micros() + limits.stall_us);
+    assert_ne!(due.as_micros() % TICK_US, 0, "the test needs a deadline between ticks");
+    rig.advance(limits.stall_us - 1);
+    assert!(!rig.closed(slow), "closed before its patience ran out");
+    assert_eq!(rig.core.poll_timeout(), Some(due), "the stalled stream's patience is the next timeout");
+    rig.advance(1);
+    assert!(rig.closed(slow), "not closed when its patience ran out");
 }

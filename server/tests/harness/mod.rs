@@ -155,6 +155,13 @@ pub struct Player {
     pub refusals: u32,
     pub snapshots: u64,
     pub shutdown: bool,
+    /// Keeps its connection to the source open when told to migrate, as a real client does
+    /// until it hangs up (see [`Net::hang_up_source`]); by default it hangs up at once.
+    pub linger: bool,
+    /// The source's connection it keeps open: cell and client.
+    pub lingering: Option<(usize, ClientId)>,
+    /// Datagrams and messages the source sent on that connection after the Migrate.
+    pub after_migrate: u64,
 }
 
 /// The whole grid.
@@ -419,6 +426,10 @@ impl Net {
                     self.crash(i);
                 }
             }
+            Output::Datagram { client, .. } | Output::Send { client, .. } if self.lingering(i, client).is_some() => {
+                let p = self.lingering(i, client).expect("lingering");
+                self.players[p].after_migrate += 1;
+            }
             Output::Datagram { client, bytes } => {
                 let Some(p) = self.player_of(i, client) else { return };
                 if let Ok(ServerMessage::Snapshot(_)) = codec::decode::<ServerMessage>(&bytes) {
@@ -451,10 +462,26 @@ impl Net {
                 self.players[p].token = Some(resume_token);
                 assert_eq!(self.players[p].ship, Some(ship), "migrated another player's ship");
                 self.players[p].at = None;
-                self.input(i, Input::Disconnected { client });
+                if self.players[p].linger {
+                    self.players[p].lingering = Some((i, client));
+                } else {
+                    self.input(i, Input::Disconnected { client });
+                }
                 let j = self.grid.index(to).expect("a grid cell");
                 self.connect(p, j);
             }
+        }
+    }
+
+    /// The player that keeps `client` open on `cell` after its Migrate.
+    fn lingering(&self, cell: usize, client: ClientId) -> Option<usize> {
+        self.players.iter().position(|p| p.lingering == Some((cell, client)))
+    }
+
+    /// Player `p` hangs up the source's connection it kept open after its Migrate.
+    pub fn hang_up_source(&mut self, p: usize) {
+        if let Some((cell, client)) = self.players[p].lingering.take() {
+            self.input(cell, Input::Disconnected { client });
         }
     }
 
@@ -476,6 +503,9 @@ impl Net {
             refusals: 0,
             snapshots: 0,
             shutdown: false,
+            linger: false,
+            lingering: None,
+            after_migrate: 0,
         });
         let p = self.players.len() - 1;
         self.connect(p, cell);
