@@ -6,7 +6,8 @@
 mod harness;
 
 use harness::{Net, Trap};
-use swell_server::core::{Incoming, ShipStatus};
+use swell_server::core::{Incoming, ShipStatus, StoredState};
+use swell_shared::grid::SHIP_ID_BITS;
 
 /// Runs until `f` holds, at most `max_ms` of world time, checking every 50 ms.
 fn run_until(net: &mut Net, max_ms: i64, what: &str, mut f: impl FnMut(&Net) -> bool) {
@@ -334,4 +335,49 @@ fn a_handoff_releases_only_the_migrating_players_session() {
     assert!(served >= 15, "the staying player was served {served} snapshots in 2 s after the handoff");
     net.hang_up_source(leaving);
     landed_on_cell_1(&mut net, leaving, 1);
+}
+
+/// A ship whose player does not follow it arrives with nobody steering it: the destination
+/// keeps it for the scene's grace (60 s, from its arrival), as it keeps a ship whose player
+/// hung up, and then takes it out of the world and its store.
+#[test]
+fn a_ship_whose_player_does_not_follow_is_kept_for_the_grace_then_removed() {
+    let (mut net, p) = sailing_east(12);
+    net.players[p].follows = false;
+    let s = ship(&net, p);
+    run_until(&mut net, 20_000, "the handoff", |n| n.cell_of(s) == Some(1) && n.players[p].migrations == 1);
+    assert!(net.players[p].at.is_none(), "the player connected somewhere");
+    net.run_ms(55_000);
+    assert_eq!(net.cell_of(s), Some(1), "removed before its grace was over");
+    net.run_ms(10_000);
+    assert_eq!(net.cell_of(s), None, "kept past its grace of 60 s");
+    assert!(!net.nodes[1].store.ships.contains_key(&s), "still stored by cell 1");
+}
+
+/// A player who says Hello before the cell's first lease of ship ids is committed waits
+/// for it and is welcomed; a cell whose whole range of ids is used refuses a new player at
+/// once, saying so, and does not keep it waiting.
+#[test]
+fn a_join_waits_for_the_lease_and_is_refused_only_when_every_id_is_used() {
+    let mut net = Net::new(1, 13);
+    // Started again on an empty store with slow commits: the first lease takes 300 ms or
+    // more, and the Hello is taken at the first tick, within 100 ms.
+    net.crash(0);
+    net.nodes[0].store = StoredState::default();
+    net.faults.commit_us = (300_000, 400_000);
+    net.start(0);
+    let early = net.join(0, 0.0, 0.0);
+    net.run_ms(200);
+    assert_eq!(net.players[early].refusals, 0, "refused while its cell's lease was being committed");
+    assert!(net.players[early].ship.is_none(), "welcomed before any id was committed");
+    run_until(&mut net, 2_000, "the welcome once the lease commits", |n| n.players[early].ship.is_some());
+    // Every id of cell 0's range used: as if committed to its end.
+    net.crash(0);
+    net.nodes[0].store.meta.ship_ids_end = Some(1 << SHIP_ID_BITS);
+    net.faults = Default::default();
+    net.start(0);
+    net.run_ms(500);
+    let late = net.join(0, 0.0, 0.0);
+    run_until(&mut net, 1_000, "the refusal", |n| n.players[late].refusals == 1);
+    assert!(net.players[late].ship.is_none());
 }

@@ -244,9 +244,4 @@ impl Server {
             sea_bands: self.sim.sea_bands(),
         }
     }
-
-    /// The remote address of a connection.
-    pub fn remote_of(&self, client: ClientId) -> Option<std::net::SocketAddr> {
-        self.clients.sessions.get(&client).map(|s| s.remote)
-    }
 }

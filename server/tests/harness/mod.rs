@@ -158,6 +158,9 @@ pub struct Player {
     /// Keeps its connection to the source open when told to migrate, as a real client does
     /// until it hangs up (see [`Net::hang_up_source`]); by default it hangs up at once.
     pub linger: bool,
+    /// Connects to the destination when told to migrate (true by default); one that does not
+    /// leaves its ship to arrive with nobody steering it.
+    pub follows: bool,
     /// The source's connection it keeps open: cell and client.
     pub lingering: Option<(usize, ClientId)>,
     /// Datagrams and messages the source sent on that connection after the Migrate.
@@ -468,7 +471,9 @@ impl Net {
                     self.input(i, Input::Disconnected { client });
                 }
                 let j = self.grid.index(to).expect("a grid cell");
-                self.connect(p, j);
+                if self.players[p].follows {
+                    self.connect(p, j);
+                }
             }
         }
     }
@@ -504,6 +509,7 @@ impl Net {
             snapshots: 0,
             shutdown: false,
             linger: false,
+            follows: true,
             lingering: None,
             after_migrate: 0,
         });
