@@ -6,6 +6,7 @@
 mod harness;
 
 use harness::{Net, Trap};
+use swell_server::core::players::MAX_KEPT_PER_ADDRESS;
 use swell_server::core::{Incoming, ShipStatus, StoredState};
 use swell_shared::grid::SHIP_ID_BITS;
 
@@ -380,4 +381,61 @@ fn a_join_waits_for_the_lease_and_is_refused_only_when_every_id_is_used() {
     let late = net.join(0, 0.0, 0.0);
     run_until(&mut net, 1_000, "the refusal", |n| n.players[late].refusals == 1);
     assert!(net.players[late].ship.is_none());
+}
+
+/// A player who hangs up while its ship is offered to a neighbour (out of the source's
+/// world by then) leaves nothing kept behind on the source: with its address already at
+/// its cap of kept ships, every one of them stays.
+#[test]
+fn a_player_who_hangs_up_during_its_handoff_leaves_nothing_kept_behind() {
+    let mut net = Net::new(2, 14);
+    net.run_ms(500);
+    // The crossing player first: spawns go 30 m further back from the boundary each.
+    let crossing = net.join(0, 0.0, 0.0);
+    // Every player here is one address, which holds at most 16 connections: 15 now and
+    // one after they hang up, each played past MIN_PLAY_US so that its ship is kept.
+    let mut kept: Vec<usize> = (0..MAX_KEPT_PER_ADDRESS - 1).map(|_| net.join(0, 0.0, 0.0)).collect();
+    run_until(&mut net, 2_000, "welcomes", |n| n.players.iter().all(|p| p.ship.is_some()));
+    net.run_ms(6_000);
+    kept.iter().for_each(|&p| net.leave(p));
+    kept.push(net.join(0, 0.0, 0.0));
+    run_until(&mut net, 2_000, "the last welcome", |n| n.players.iter().all(|p| p.ship.is_some()));
+    net.run_ms(6_000);
+    net.leave(*kept.last().expect("a player"));
+    net.run_ms(500);
+    let kept_ships: Vec<u32> = kept.iter().map(|&p| ship(&net, p)).collect();
+    assert_eq!(kept_ships.iter().filter(|&&s| net.cell_of(s) == Some(0)).count(), MAX_KEPT_PER_ADDRESS, "kept");
+    // Hangs up in the first millisecond its ship is offered on.
+    let s = ship(&net, crossing);
+    net.players[crossing].sail = 1.0;
+    let mut waited = 0;
+    while !net.nodes[0].core.as_ref().is_some_and(|c| c.outgoing_ships().contains(&s)) {
+        assert!(waited < 30_000, "not offered within 30 s");
+        net.run_ms(1);
+        waited += 1;
+    }
+    net.leave(crossing);
+    run_until(&mut net, 5_000, "the handoff", |n| n.cell_of(s) == Some(1));
+    net.run_ms(1_000);
+    let left: Vec<u32> = kept_ships.iter().copied().filter(|&k| net.cell_of(k) != Some(0)).collect();
+    assert!(left.is_empty(), "kept ships removed after a departure whose ship had left: {left:?}");
+}
+
+/// A scene's ship (no player, no resume token) that sails into a neighbour stays there:
+/// the disconnect rule's grace is for ships a player may come back for, not for the world's
+/// own ships.
+#[test]
+fn a_scene_ship_that_crosses_is_not_kept_for_a_player() {
+    let scene = format!(
+        "{}\n[[ship_classes]]\nname = \"sloop\"\nlength_m = 20.0\nbeam_m = 6.0\ndraft_m = 2.0\nmass_kg = 100000.0\n\
+         layout = {{ kind = \"grid\", along = 4, across = 2 }}\n\n[[ships]]\nclass = \"sloop\"\nx_m = 54.0\ny_m = 0.0\nsail = 0.3\n",
+        harness::SCENE
+    );
+    let mut net = Net::with_scene(2, 15, &scene);
+    net.run_ms(1_000);
+    let ids: Vec<u32> = net.nodes[0].core.as_ref().expect("cell 0").sim().ships().iter().map(|e| e.id).collect();
+    let [s] = ids[..] else { panic!("the scene's one ship on cell 0: {ids:?}") };
+    run_until(&mut net, 30_000, "the scene ship's handoff", |n| n.cell_of(s) == Some(1));
+    net.run_ms(65_000);
+    assert_eq!(net.cell_of(s), Some(1), "the scene's ship was removed after the players' grace");
 }
