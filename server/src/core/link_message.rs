@@ -80,3 +80,62 @@ impl Validate for LinkMessage {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use swell_shared::buoyancy::{SampleLayout, Ship, ShipClass, ShipInput};
+
+    use super::*;
+    use crate::sim::ShipEntity;
+
+    fn record() -> ShipRecord {
+        let class = ShipClass {
+            name: "sloop".into(),
+            length_m: 20.0,
+            beam_m: 6.0,
+            draft_m: 2.0,
+            mass_kg: 1e5,
+            block_coefficient: 0.55,
+            layout: SampleLayout::KeelAndBeam { n: 4 },
+        };
+        let ship = Ship::new(class, 10.0, -4.0, 0.3).unwrap();
+        let e =
+            ShipEntity { id: 9, ship, input: ShipInput { helm: 0.0, sail: 0.5 }, sea_height_m: 0.1, time_us: 1_000 };
+        ShipRecord::of(&e, 1, None)
+    }
+
+    /// A neighbour's message is checked before the core acts on it: an offer of a damaged
+    /// record and a refusal whose reason is past the string limit are refused, each naming
+    /// its field; the limit itself passes, and so does every other message.
+    #[test]
+    fn a_damaged_offer_and_an_overlong_refusal_are_invalid() {
+        let transfer = TransferId::new(1, 5);
+        let offer = |record| LinkMessage::Offer { transfer, record: Box::new(record), resolved_below: 0 };
+        assert_eq!(offer(record()).validate(), Ok(()));
+        let mut damaged = record();
+        damaged.sea_height_m = f64::NAN;
+        match offer(damaged).validate() {
+            Err(ValidationError::NonFinite { field }) => {
+                assert!(field.starts_with("LinkMessage.Offer.record: "), "{field}")
+            }
+            other => panic!("a NaN sea height passed: {other:?}"),
+        }
+        let refused = |n: usize| LinkMessage::Refused { transfer, reason: "x".repeat(n) };
+        assert_eq!(refused(MAX_STRING_BYTES).validate(), Ok(()), "a reason at the limit");
+        assert_eq!(
+            refused(MAX_STRING_BYTES + 1).validate(),
+            Err(ValidationError::StringTooLong {
+                field: "LinkMessage.Refused.reason".into(),
+                len: MAX_STRING_BYTES + 1,
+                max: MAX_STRING_BYTES,
+            })
+        );
+        for m in [
+            LinkMessage::Resolve { transfer, resolved_below: 3 },
+            LinkMessage::Accepted { transfer },
+            LinkMessage::Resolved { transfer, held: true },
+        ] {
+            assert_eq!(m.validate(), Ok(()), "{m:?}");
+        }
+    }
+}
