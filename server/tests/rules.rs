@@ -161,12 +161,19 @@ impl Rig {
         self.core.sim().ships().iter().any(|e| e.id == id)
     }
 
-    /// A player who joins, plays `played_us` and vanishes: its ship and token.
-    fn play_and_vanish(&mut self, played_us: i64) -> (ClientId, u32, u64) {
+    /// A new player, welcomed: its connection, ship and token (the Welcome taken out of the
+    /// outputs).
+    fn player(&mut self) -> (ClientId, u32, u64) {
         let c = self.connect();
         self.hello(c, None);
         self.tick();
         let (ship, token) = self.welcome(c).expect("welcomed");
+        (c, ship, token)
+    }
+
+    /// A player who joins, plays `played_us` and vanishes: its ship and token.
+    fn play_and_vanish(&mut self, played_us: i64) -> (ClientId, u32, u64) {
+        let (c, ship, token) = self.player();
         self.advance(played_us);
         self.handle(Input::Disconnected { client: c });
         (c, ship, token)
@@ -382,10 +389,7 @@ fn caps_bound_connections_per_address_in_all_and_in_handshake() {
 #[test]
 fn over_the_rate_is_dropped_and_abuse_ends_the_connection() {
     let mut rig = Rig::new(&scene(), OnDisconnect::Remove, Limits::default());
-    let c = rig.connect();
-    rig.hello(c, None);
-    rig.tick();
-    rig.welcome(c).expect("welcomed");
+    let (c, ..) = rig.player();
     // A burst of shots: the bucket's burst goes through to the rules, the rest is dropped.
     let before = rig.core.request_counts();
     let target = rig.core.sim().ships()[0].ship.pose.position;
@@ -410,10 +414,7 @@ fn over_the_rate_is_dropped_and_abuse_ends_the_connection() {
     assert!(rig.closed(c), "a flood of inputs never closed the connection");
     assert!(sent < 2 * ABUSE_LIMIT as usize, "closed only after {sent} inputs");
     // An honest client alongside is untouched, and its pings are answered.
-    let honest = rig.connect();
-    rig.hello(honest, None);
-    rig.tick();
-    rig.welcome(honest).expect("welcomed");
+    let (honest, ..) = rig.player();
     let ping = ClockPing { seq: 1, client_send_us: 5 };
     rig.handle(Input::Datagram { client: honest, message: ClientMessage::Ping(ping), received: rig.now });
     assert!(rig.out.iter().any(|o| matches!(o, Output::Datagram { client, .. } if *client == honest)));
@@ -431,10 +432,7 @@ fn over_the_rate_is_dropped_and_abuse_ends_the_connection() {
 #[test]
 fn malformed_bytes_past_the_abuse_limit_close_and_change_nothing() {
     let mut rig = Rig::new(&scene(), OnDisconnect::Remove, Limits::default());
-    let c = rig.connect();
-    rig.hello(c, None);
-    rig.tick();
-    let (ship, _) = rig.welcome(c).expect("welcomed");
+    let (c, ship, _) = rig.player();
     let poses: Vec<_> = rig.core.sim().ships().iter().map(|e| e.ship.pose).collect();
     for _ in 0..ABUSE_LIMIT as usize {
         rig.handle(Input::Malformed { client: c });
@@ -852,10 +850,7 @@ fn a_world_edit_is_taken_only_where_allowed_and_never_changes_the_seed() {
 #[test]
 fn pings_and_world_edits_are_held_to_their_rates() {
     let mut rig = Rig::new(&scene(), OnDisconnect::Remove, Limits::default());
-    let c = rig.connect();
-    rig.hello(c, None);
-    rig.tick();
-    rig.welcome(c).expect("welcomed");
+    let (c, ..) = rig.player();
     for _ in 0..10 {
         let message = ClientMessage::EditWorld { world_toml: "[world]\n".into() };
         rig.handle(Input::Request { client: c, message });
@@ -962,10 +957,7 @@ fn a_ship_that_leaves_is_removed_only_from_the_views_that_held_it() {
 #[test]
 fn a_late_tick_judges_only_a_full_queue_of_requests() {
     let mut rig = Rig::new(&scene(), OnDisconnect::Remove, Limits::default());
-    let c = rig.connect();
-    rig.hello(c, None);
-    rig.tick();
-    rig.welcome(c).expect("welcomed");
+    let (c, ..) = rig.player();
     let edit = ClientMessage::EditWorld { world_toml: "[world]\n".into() };
     let shot = ClientMessage::Fire(Fire { seq: 1, target: [0.0, 0.0] });
     for (message, rate) in [(edit, EDIT_RATE), (shot, SHOT_RATE)] {
@@ -1008,10 +1000,7 @@ fn deadlines_between_ticks_are_kept_to_the_microsecond() {
     rig.advance(1);
     assert!(rig.closed(silent), "not closed when its Hello was due");
 
-    let slow = rig.connect();
-    rig.hello(slow, None);
-    rig.tick();
-    rig.welcome(slow).expect("welcomed");
+    let (slow, ..) = rig.player();
     rig.advance(29_000);
     rig.handle(Input::StreamBlocked { client: slow, lost: false });
     let due = WorldTime::from_micros(rig.now.as_micros() + limits.stall_us);

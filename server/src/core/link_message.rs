@@ -83,26 +83,8 @@ impl Validate for LinkMessage {
 
 #[cfg(test)]
 mod tests {
-    use swell_shared::buoyancy::{SampleLayout, Ship, ShipClass, ShipInput};
-
     use super::*;
-    use crate::sim::ShipEntity;
-
-    fn record() -> ShipRecord {
-        let class = ShipClass {
-            name: "sloop".into(),
-            length_m: 20.0,
-            beam_m: 6.0,
-            draft_m: 2.0,
-            mass_kg: 1e5,
-            block_coefficient: 0.55,
-            layout: SampleLayout::KeelAndBeam { n: 4 },
-        };
-        let ship = Ship::new(class, 10.0, -4.0, 0.3).unwrap();
-        let e =
-            ShipEntity { id: 9, ship, input: ShipInput { helm: 0.0, sail: 0.5 }, sea_height_m: 0.1, time_us: 1_000 };
-        ShipRecord::of(&e, 1, None)
-    }
+    use crate::core::record::tests::record;
 
     /// A neighbour's message is checked before the core acts on it: an offer of a damaged
     /// record and a refusal whose reason is past the string limit are refused, each naming

@@ -188,7 +188,7 @@ impl ClassRecord {
 }
 
 #[cfg(test)]
-mod tests {
+pub(super) mod tests {
     use swell_shared::buoyancy::{SampleLayout, Ship, ShipClass, ShipInput};
 
     use super::*;
@@ -207,7 +207,7 @@ mod tests {
 
     /// A sailing galleon with every part of its state away from zero (its spring turned
     /// by the heading, so no quaternion component is trivially 0 or 1).
-    fn record() -> ShipRecord {
+    pub(crate) fn record() -> ShipRecord {
         let mut ship = Ship::new(galleon(), 120.0, -40.0, 0.7).unwrap();
         ship.sail.speed = 4.5;
         ship.spring.velocity = [0.1, -0.2, 0.3];
