@@ -358,10 +358,34 @@ mod tests {
         ShipEntity { id, ship, input: ShipInput { helm: 0.5, sail: 1.0 }, sea_height_m: 0.4, time_us: 123_456 }
     }
 
-    fn temp(name: &str) -> PathBuf {
+    /// A store's path in a fresh folder, removed when the test passes and kept when it fails.
+    struct TempStore(PathBuf);
+
+    impl std::ops::Deref for TempStore {
+        type Target = Path;
+        fn deref(&self) -> &Path {
+            &self.0
+        }
+    }
+
+    impl AsRef<Path> for TempStore {
+        fn as_ref(&self) -> &Path {
+            &self.0
+        }
+    }
+
+    impl Drop for TempStore {
+        fn drop(&mut self) {
+            if !std::thread::panicking() {
+                let _ = std::fs::remove_dir_all(self.0.parent().expect("the store's folder"));
+            }
+        }
+    }
+
+    fn temp(name: &str) -> TempStore {
         let d = std::env::temp_dir().join(format!("swell-store-{}-{name}", std::process::id()));
         let _ = std::fs::remove_dir_all(&d);
-        d.join("cell.redb")
+        TempStore(d.join("cell.redb"))
     }
 
     fn owned(id: u32, epoch: u64) -> StoredShip {

@@ -34,8 +34,10 @@ fn client_json(client: &Path, args: &[&str]) -> Result<(Value, f64), String> {
         cmd.env("XDG_RUNTIME_DIR", &runtime);
     }
     let start = Instant::now();
-    let out = cmd.output().map_err(|e| format!("could not run {}: {e}", client.display()))?;
+    let out = cmd.output();
     let wall = start.elapsed().as_secs_f64();
+    let _ = std::fs::remove_dir_all(&runtime);
+    let out = out.map_err(|e| format!("could not run {}: {e}", client.display()))?;
     if !out.status.success() {
         let err = String::from_utf8_lossy(&out.stderr);
         return Err(err.lines().rev().find(|l| !l.trim().is_empty()).unwrap_or("no message").trim().to_string());

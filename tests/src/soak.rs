@@ -225,7 +225,7 @@ pub fn run(args: &SoakArgs) -> anyhow::Result<Value> {
     let last_rss = rss.last().map_or(0, |r| r.1);
     let n = |a: &AtomicU64| a.load(Ordering::Relaxed);
     let scene_ships = scene.ships.len();
-    Ok(json!({
+    let report = json!({
         "minutes": minutes, "players_at_once": args.players, "joined": n(&counts.joined),
         "refused_or_failed": n(&counts.refused), "vanished": n(&counts.vanished), "shots_sent": n(&counts.shots),
         "snapshots_received": n(&counts.snapshots),
@@ -235,5 +235,9 @@ pub fn run(args: &SoakArgs) -> anyhow::Result<Value> {
         "most_ships": most_ships, "scene_ships": scene_ships, "ships_at_end": ships_end, "clients_at_end": clients_end,
         "ships_conserved": ships_end == scene_ships && clients_end == 0,
         "command": format!("swell-report soak --minutes {minutes} --players {} --seed {}", args.players, args.seed),
-    }))
+    });
+    // The server's log stays behind only when the soak fails (an early return above).
+    drop(server);
+    let _ = std::fs::remove_dir_all(&dir);
+    Ok(report)
 }

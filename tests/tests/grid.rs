@@ -50,7 +50,7 @@ fn free_port() -> u16 {
 /// A 2 x 1 grid, boundary at x = 0. `heading` is where new players on cell (0, 0) face
 /// (they start 0.5 m west of the boundary).
 struct GridSetup {
-    dir: PathBuf,
+    dir: util::TempDir,
     grid: PathBuf,
     scene: PathBuf,
     secret: PathBuf,
@@ -85,7 +85,7 @@ impl GridSetup {
     fn cell(&self, x: u32) -> Cell {
         Cell {
             x,
-            dir: self.dir.clone(),
+            dir: self.dir.to_path_buf(),
             grid: self.grid.clone(),
             scene: self.scene.clone(),
             secret: self.secret.clone(),

@@ -68,7 +68,7 @@ fn tiny_report_end_to_end() {
     let out = util::temp_dir("report-tiny");
     let opts = Options {
         size: Size::Tiny,
-        out: out.clone(),
+        out: out.to_path_buf(),
         scenes: util::workspace_root().join("scenes"),
         client: Some(util::bin("swell-client")),
         command: "test".into(),

@@ -3,7 +3,7 @@
 
 //! Finding and running the workspace's binaries (in the manner of ripgrep's test util).
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 use std::sync::OnceLock;
 
@@ -54,12 +54,42 @@ pub fn scene(name: &str) -> PathBuf {
     workspace_root().join("scenes").join(format!("{name}.toml"))
 }
 
+/// A test's temporary folder: removed when the test passes, kept (with the servers' logs in
+/// it) when it fails, so that a failure can be read afterwards.
+///
+/// Declare it before the processes that write into it: locals drop in reverse order, so they
+/// are killed before the folder goes.
+pub struct TempDir(PathBuf);
+
+impl std::ops::Deref for TempDir {
+    type Target = Path;
+    fn deref(&self) -> &Path {
+        &self.0
+    }
+}
+
+impl AsRef<Path> for TempDir {
+    fn as_ref(&self) -> &Path {
+        &self.0
+    }
+}
+
+impl Drop for TempDir {
+    fn drop(&mut self) {
+        if std::thread::panicking() {
+            eprintln!("kept {} for the failure's logs", self.0.display());
+        } else {
+            let _ = std::fs::remove_dir_all(&self.0);
+        }
+    }
+}
+
 /// A fresh temporary folder for one test.
-pub fn temp_dir(test: &str) -> PathBuf {
+pub fn temp_dir(test: &str) -> TempDir {
     let dir = std::env::temp_dir().join(format!("swell-test-{}-{test}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir).expect("create temp dir");
-    dir
+    TempDir(dir)
 }
 
 /// Runs `bin` with `args`, returning its output.
