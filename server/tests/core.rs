@@ -6,9 +6,13 @@
 mod harness;
 
 use harness::{Net, Trap};
+use swell_server::core::ids::LEASE_BLOCK;
 use swell_server::core::players::MAX_KEPT_PER_ADDRESS;
-use swell_server::core::{Incoming, ShipStatus, StoredState};
+use swell_server::core::{
+    BatchId, Incoming, Input, LinkMessage, Output, Server, ShipRecord, ShipStatus, StoredState, TransferId,
+};
 use swell_shared::grid::SHIP_ID_BITS;
+use swell_shared::WorldTime;
 
 /// Runs until `f` holds, at most `max_ms` of world time, checking every 50 ms.
 fn run_until(net: &mut Net, max_ms: i64, what: &str, mut f: impl FnMut(&Net) -> bool) {
@@ -438,4 +442,113 @@ fn a_scene_ship_that_crosses_is_not_kept_for_a_player() {
     run_until(&mut net, 30_000, "the scene ship's handoff", |n| n.cell_of(s) == Some(1));
     net.run_ms(65_000);
     assert_eq!(net.cell_of(s), Some(1), "the scene's ship was removed after the players' grace");
+}
+
+/// A cell restarted from its store keeps a player's ship for the scene's grace (60 s) from
+/// the restart, as if its player had just hung up; nobody resumes it, so it is then taken
+/// out of the world and the store.
+#[test]
+fn a_restored_ship_whose_player_does_not_come_back_is_removed_after_the_grace() {
+    let mut net = Net::new(1, 16);
+    net.run_ms(500);
+    let p = net.join(0, 0.3, 1.0);
+    run_until(&mut net, 2_000, "welcome", |n| n.players[p].ship.is_some());
+    net.run_ms(6_000);
+    let s = ship(&net, p);
+    net.crash(0);
+    net.run_ms(500);
+    net.start(0);
+    net.run_ms(55_000);
+    assert_eq!(net.cell_of(s), Some(0), "removed before its grace was over");
+    net.run_ms(10_000);
+    assert_eq!(net.cell_of(s), None, "kept past its grace of 60 s");
+    assert!(!net.nodes[0].store.ships.contains_key(&s), "still stored");
+}
+
+/// A destination's answer waits for exactly the writes decided before it: a refusal that
+/// writes nothing leaves at the tick that decides it, an acceptance only once the batch that
+/// holds the ship commits (and not on a commit of a batch the core never made), and the
+/// answer to a replayed offer, which writes nothing, at once again.
+#[test]
+fn a_cells_answers_wait_only_for_the_writes_they_follow() {
+    let mut net = Net::new(2, 17);
+    net.run_ms(500);
+    let p = net.join(0, 0.0, 0.0);
+    run_until(&mut net, 2_000, "welcome", |n| n.players[p].ship.is_some());
+    net.run_ms(1_000);
+    let s = ship(&net, p);
+    let ships = net.nodes[0].core.as_ref().expect("cell 0").sim().ships();
+    let mut record = Box::new(ShipRecord::of(ships.iter().find(|e| e.id == s).expect("the ship"), 1, None));
+    // Offered as if it had sailed 10 m east, into cell 1 past the hysteresis band.
+    record.sail[0] += 10.0;
+    record.spring_position[0] += 10.0;
+    record.pose.position[0] += 10.0;
+    // Cell 1, driven by hand from here: nothing of its own is waiting for its store.
+    let mut core = net.nodes[1].core.take().expect("cell 1");
+    assert_eq!(core.cell_id(), Some(net.nodes[1].id));
+    assert!(core.is_durable());
+    let (c0, mut now) = (net.nodes[0].id, net.now);
+    let tick = |core: &mut Server, now: &mut WorldTime| -> Vec<Output> {
+        *now = core.poll_timeout().expect("the next tick");
+        core.handle(*now, Input::Timeout);
+        std::iter::from_fn(|| core.poll_output()).collect()
+    };
+    let offer = |transfer| LinkMessage::Offer { transfer, record: record.clone(), resolved_below: 0 };
+    let answers = |out: &[Output]| -> Vec<LinkMessage> {
+        out.iter()
+            .filter_map(|o| if let Output::Link { to, message } = o { Some((*to, message)) } else { None })
+            .map(|(to, m)| {
+                assert_eq!(to, c0, "an answer to the wrong cell");
+                m.clone()
+            })
+            .collect()
+    };
+    let batches = |out: &[Output]| -> Vec<BatchId> {
+        out.iter().filter_map(|o| if let Output::Persist(b) = o { Some(b.id) } else { None }).collect()
+    };
+
+    // An offer that claims another cell's transfer: refused at its tick, with no write.
+    core.handle(now, Input::Link { from: c0, message: offer(TransferId::new(1, 0)) });
+    let out = tick(&mut core, &mut now);
+    assert!(batches(&out).is_empty(), "{out:?}");
+    assert!(
+        matches!(&answers(&out)[..], [LinkMessage::Refused { reason, .. }] if reason == "not your transfer"),
+        "{out:?}"
+    );
+
+    // A real offer: its acceptance waits for the batch that holds the ship.
+    let t = TransferId::new(0, 0);
+    core.handle(now, Input::Link { from: c0, message: offer(t) });
+    let out = tick(&mut core, &mut now);
+    let [b] = batches(&out)[..] else { panic!("one batch: {out:?}") };
+    assert!(answers(&out).is_empty(), "answered before its batch committed: {out:?}");
+    core.handle(now, Input::Committed { batch: BatchId(b.0 + 1) });
+    assert_eq!(core.poll_output(), None, "released by the commit of a batch never made");
+    assert!(!core.is_durable());
+    core.handle(now, Input::Committed { batch: b });
+    let out: Vec<Output> = std::iter::from_fn(|| core.poll_output()).collect();
+    assert_eq!(answers(&out), vec![LinkMessage::Accepted { transfer: t }]);
+    assert!(core.is_durable());
+
+    // The same offer again (its answer lost): accepted at its tick, with nothing to wait for.
+    core.handle(now, Input::Link { from: c0, message: offer(t) });
+    let out = tick(&mut core, &mut now);
+    assert_eq!(answers(&out), vec![LinkMessage::Accepted { transfer: t }], "{out:?}");
+}
+
+/// A cell asks its store for more ship ids as its players use them, whether or not it needs
+/// transfer ids at the same time: two blocks' worth of players, one after another, are all
+/// welcomed.
+#[test]
+fn a_cell_renews_its_lease_of_ship_ids_as_players_use_them() {
+    let mut net = Net::new(1, 18);
+    net.run_ms(500);
+    let joins = 2 * LEASE_BLOCK as usize + 8;
+    for k in 0..joins {
+        let p = net.join(0, 0.0, 0.0);
+        run_until(&mut net, 2_000, &format!("welcome {k}"), |n| n.players[p].ship.is_some());
+        net.leave(p);
+    }
+    let end = net.nodes[0].store.meta.ship_ids_end.expect("a lease");
+    assert!(end as usize > joins, "{joins} ids used, {end} committed");
 }

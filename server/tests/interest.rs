@@ -75,6 +75,8 @@ impl Rig {
             self.now = self.now.max(t);
             self.core.handle(self.now, Input::Timeout);
             out.extend(std::iter::from_fn(|| self.core.poll_output()));
+            let next = self.core.poll_timeout();
+            assert!(next.is_none_or(|t| t > self.now), "next timeout {next:?} not after {:?}", self.now);
         }
         self.now = end;
         out

@@ -84,6 +84,9 @@ impl Rig {
         while let Some(t) = self.core.poll_timeout().filter(|t| *t <= end) {
             self.now = self.now.max(t);
             self.handle(Input::Timeout);
+            // Every timer that was due has run (or a driver would spin at this instant).
+            let next = self.core.poll_timeout();
+            assert!(next.is_none_or(|t| t > self.now), "next timeout {next:?} not after {:?}", self.now);
         }
         self.now = end;
     }
@@ -441,12 +444,15 @@ fn malformed_bytes_past_the_abuse_limit_close_and_change_nothing() {
     assert_eq!(poses, rig.core.sim().ships().iter().map(|e| e.ship.pose).collect::<Vec<_>>());
     rig.handle(Input::Malformed { client: c });
     assert!(rig.closed(c), "the limit is {ABUSE_LIMIT}");
+    // Each is counted for the status report.
+    assert_eq!(rig.core.request_counts().malformed, ABUSE_LIMIT as u64 + 1);
     // A frame on the stream that does not decode ends a connection at once.
     let d = rig.connect();
     rig.hello(d, None);
     rig.tick();
     rig.handle(Input::Unframed { client: d });
     assert!(rig.closed(d));
+    assert_eq!(rig.core.request_counts().malformed, ABUSE_LIMIT as u64 + 2, "the unframed frame counted");
     rig.handle(Input::Disconnected { client: c });
     rig.tick();
     assert!(!rig.has_ship(ship));
@@ -980,6 +986,28 @@ fn a_late_tick_judges_only_a_full_queue_of_requests() {
             + (after.shots + after.shots_refused - before.shots - before.shots_refused);
         assert_eq!(judged, MAX_QUEUED_REQUESTS as u64, "judged of {sent} queued");
     }
+}
+
+/// The tick's timing as the status report reads it: ticks run on time are not late; a
+/// driver that wakes 3.25 ticks after a tick was due runs one tick, at the newest tick time
+/// that has come, skips the three before it and says how late it started.
+#[test]
+fn a_late_tick_is_counted_with_the_ticks_it_skipped_and_how_late_it_ran() {
+    let mut rig = Rig::new(&scene(), OnDisconnect::Remove, Limits::default());
+    rig.tick();
+    rig.tick();
+    let on_time = rig.core.timing();
+    assert_eq!((on_time.ticks, on_time.skipped, on_time.last_late_us, on_time.late_max_us), (2, 0, 0, 0));
+    let due = rig.core.poll_timeout().expect("the next tick");
+    rig.now = WorldTime::from_micros(due.as_micros() + 3 * TICK_US + TICK_US / 4);
+    rig.handle(Input::Timeout);
+    let late = rig.core.timing();
+    assert_eq!((late.ticks, late.skipped, late.last_late_us, late.late_max_us), (3, 3, TICK_US / 4, TICK_US / 4));
+    let ran = rig.core.sim().time().as_micros();
+    assert_eq!(ran, due.as_micros() + 3 * TICK_US, "the tick ran at the newest tick time that had come");
+    rig.tick();
+    let after = rig.core.timing();
+    assert_eq!((after.ticks, after.skipped, after.last_late_us, after.late_max_us), (4, 3, 0, TICK_US / 4));
 }
 
 /// A connection's deadlines are kept to the microsecond, not to the next tick: a Hello due,

@@ -41,7 +41,7 @@ mod snapshots;
 mod tick;
 mod tokens;
 
-use std::collections::{BTreeMap, VecDeque};
+use std::collections::VecDeque;
 use std::net::SocketAddr;
 
 use swell_shared::grid::{CellId, Grid};
@@ -626,11 +626,6 @@ impl Server {
     /// Whether every batch handed out is committed.
     pub fn is_durable(&self) -> bool {
         self.persist.ops.is_empty() && self.persist.committed >= self.persist.emitted
-    }
-
-    /// Ships by id and the resume token of each that has one (for the store's view).
-    pub fn tokens(&self) -> BTreeMap<u32, u64> {
-        self.clients.tokens.by_ship()
     }
 }
 

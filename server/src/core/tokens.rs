@@ -93,6 +93,7 @@ impl Tokens {
     }
 
     /// Every ship's token.
+    #[cfg(test)]
     pub fn by_ship(&self) -> BTreeMap<u32, u64> {
         self.by_ship.clone()
     }

@@ -397,6 +397,7 @@ impl Net {
         match out {
             Output::Persist(batch) => {
                 let (lo, hi) = self.faults.commit_us;
+                assert!(!batch.ops.is_empty(), "cell {i} handed out {:?}, which writes nothing", batch.id);
                 let last = self.nodes[i].pending.len();
                 self.nodes[i].pending.push(batch);
                 // Commits happen in order: each after the one before.
@@ -609,6 +610,14 @@ impl Net {
                 if self.nodes[cell].life == life && self.nodes[cell].timer_generation == generation {
                     self.nodes[cell].timer_at = None;
                     self.input(cell, Input::Timeout);
+                    // Every timer that was due has run: a next timeout at or before now would
+                    // have a driver call the core again and again at the same instant.
+                    let next = self.nodes[cell].core.as_ref().and_then(Server::poll_timeout);
+                    assert!(
+                        next.is_none_or(|t| t > self.now),
+                        "cell {cell}'s next timeout {next:?} is not after the timeout it ran at {:?}",
+                        self.now
+                    );
                 }
             }
             Ev::PlayerTick => {
