@@ -487,9 +487,7 @@ impl ByHand {
         let s = ship(&net, p);
         let ships = net.nodes[0].core.as_ref().expect("cell 0").sim().ships();
         let mut record = ShipRecord::of(ships.iter().find(|e| e.id == s).expect("the ship"), 1, None);
-        record.sail[0] += 10.0;
-        record.spring_position[0] += 10.0;
-        record.pose.position[0] += 10.0;
+        shift_x(&mut record, 10.0);
         let core = net.nodes[1].core.take().expect("cell 1");
         assert_eq!(core.cell_id(), Some(net.nodes[1].id));
         assert!(core.is_durable(), "cell 1 waits for its store");
@@ -867,9 +865,7 @@ fn a_sources_questions_follow_its_link_and_its_deadlines() {
     let open = TransferId::new(0, 0);
     let stored = net.nodes[0].store.ships.get_mut(&s).expect("stored");
     stored.status = ShipStatus::Outgoing { transfer: open, dest: east };
-    stored.record.sail[0] += 10.0;
-    stored.record.spring_position[0] += 10.0;
-    stored.record.pose.position[0] += 10.0;
+    shift_x(&mut stored.record, 10.0);
     let log = OutgoingLog { ship: s, epoch: stored.record.epoch, dest: east, outcome: Outcome::Pending };
     net.nodes[0].store.outgoing.insert(open, log);
     net.nodes[0].store.meta.transfers_end = Some(64);
@@ -878,9 +874,10 @@ fn a_sources_questions_follow_its_link_and_its_deadlines() {
     let mut core = net.nodes[0].core.take().expect("cell 0");
     let mut now = WorldTime::from_micros(net.now.as_micros() + 37_000); // between two ticks
     let at = |t: WorldTime, us: i64| WorldTime::from_micros(t.as_micros() + us);
-    // Every timeout up to `until`: when each question about `t` was asked, and every output.
-    // Batches commit at once, but for one that takes the ship out (the test commits it).
-    let run = |core: &mut Server, now: &mut WorldTime, until: WorldTime, t: TransferId| {
+    // Every timeout for `us` from now: when each question about `t` was asked, and every
+    // output. Batches commit at once, but for one that takes the ship out (the test commits it).
+    let run = |core: &mut Server, now: &mut WorldTime, us: i64, t: TransferId| {
+        let until = at(*now, us);
         let (mut asked, mut out) = (Vec::new(), Vec::new());
         while let Some(next) = core.poll_timeout().filter(|n| *n <= until) {
             *now = (*now).max(next);
@@ -900,7 +897,7 @@ fn a_sources_questions_follow_its_link_and_its_deadlines() {
                 }
                 out.push(o);
                 i += 1;
-                assert!(i < 10_000);
+                assert!(i < 10_000, "a timeout that never stops giving outputs");
             }
         }
         *now = until;
@@ -910,52 +907,37 @@ fn a_sources_questions_follow_its_link_and_its_deadlines() {
 
     // Restored unresolved with the link up: asked at once, then every 500 ms.
     let first = now;
-    let (asked, _) = run(&mut core, &mut now, at(first, 1_200_000), open);
+    let (asked, _) = run(&mut core, &mut now, 1_200_000, open);
     assert_eq!(asked, vec![first, at(first, RESOLVE_RETRY_US), at(first, 2 * RESOLVE_RETRY_US)]);
     // The link down: no question, however long.
     core.handle(now, Input::LinkFailed { cell: east, unsent: vec![] });
-    let (asked, _) = {
-        let until = at(now, 2_000_000);
-        run(&mut core, &mut now, until, open)
-    };
+    let (asked, _) = run(&mut core, &mut now, 2_000_000, open);
     assert_eq!(asked, vec![]);
     // A report that an offer of this transfer never left: it is not the one waiting (the
     // transfer is being resolved), so the ship stays out.
     let stale = LinkMessage::Offer { transfer: open, record: Box::new(record.clone()), resolved_below: 0 };
     core.handle(now, Input::LinkFailed { cell: east, unsent: vec![stale] });
-    {
-        let until = at(now, 300_000);
-        run(&mut core, &mut now, until, open)
-    };
+    run(&mut core, &mut now, 300_000, open);
     assert!(!here(&core), "taken back on a stale report of an unsent offer");
     // The link back: asked at once.
     let back = at(now, 13_000);
     now = back;
     core.handle(now, Input::LinkUp { cell: east, client_cert: vec![1] });
-    let (asked, _) = run(&mut core, &mut now, at(back, 100_000), open);
+    let (asked, _) = run(&mut core, &mut now, 100_000, open);
     assert_eq!(asked, vec![back], "not asked when the link came back");
     // Down again, and back before the next question is due: asked at once again.
     core.handle(now, Input::LinkFailed { cell: east, unsent: vec![] });
-    let (asked, _) = {
-        let until = at(now, 100_000);
-        run(&mut core, &mut now, until, open)
-    };
+    let (asked, _) = run(&mut core, &mut now, 100_000, open);
     assert_eq!(asked, vec![]);
     let up = at(now, 7_000);
     now = up;
     core.handle(now, Input::LinkUp { cell: east, client_cert: vec![1] });
-    let (asked, _) = {
-        let until = at(up, 100_000);
-        run(&mut core, &mut now, until, open)
-    };
+    let (asked, _) = run(&mut core, &mut now, 100_000, open);
     assert_eq!(asked, vec![up], "not asked when the link came back before the next question was due");
 
     // Not held: taken back at the next tick, and offered again only a second later.
     core.handle(now, Input::Link { from: east, message: LinkMessage::Resolved { transfer: open, held: false } });
-    let (_, out) = {
-        let until = at(now, 100_000);
-        run(&mut core, &mut now, until, open)
-    };
+    let (_, out) = run(&mut core, &mut now, 100_000, open);
     assert!(here(&core), "not taken back");
     let back_at = core.sim().time();
     let leaves = |out: &[Output]| {
@@ -971,10 +953,7 @@ fn a_sources_questions_follow_its_link_and_its_deadlines() {
     let mut left = None;
     while left.is_none() {
         assert!(now.as_micros() < back_at.as_micros() + 3_000_000, "not offered again within 3 s");
-        let (_, out) = {
-            let until = at(now, 100_000);
-            run(&mut core, &mut now, until, open)
-        };
+        let (_, out) = run(&mut core, &mut now, 100_000, open);
         left = leaves(&out).map(|t| (t, core.sim().time(), out));
     }
     let (again, left_at, out) = left.expect("left");
@@ -986,18 +965,10 @@ fn a_sources_questions_follow_its_link_and_its_deadlines() {
     );
     assert!(!here(&core));
     // Answers while its record is being committed (no offer has left) are not believed.
-    for message in [
-        LinkMessage::Accepted { transfer: again },
-        LinkMessage::Resolved { transfer: again, held: true },
-        LinkMessage::Refused { transfer: again, reason: "no".into() },
-        LinkMessage::Resolved { transfer: again, held: false },
-    ] {
+    for message in every_answer(again) {
         core.handle(now, Input::Link { from: east, message });
     }
-    let (_, early) = {
-        let until = at(now, 100_000);
-        run(&mut core, &mut now, until, again)
-    };
+    let (_, early) = run(&mut core, &mut now, 100_000, again);
     assert_eq!(core.outgoing_ships(), vec![s], "an answer before the offer believed: {early:?}");
     assert!(!here(&core));
     assert!(!early.iter().any(|o| matches!(o, Output::Link { message: LinkMessage::Offer { .. }, .. })));
@@ -1013,21 +984,13 @@ fn a_sources_questions_follow_its_link_and_its_deadlines() {
         offered.iter().any(|o| matches!(o, Output::Link { to, message: LinkMessage::Offer { transfer, .. } } if *to == east && *transfer == again)),
         "{offered:?}"
     );
-    let (asked, _) = run(&mut core, &mut now, at(committed, OFFER_TIMEOUT_US + 1), again);
+    let (asked, _) = run(&mut core, &mut now, OFFER_TIMEOUT_US + 1, again);
     assert_eq!(asked, vec![at(committed, OFFER_TIMEOUT_US)]);
     // Answers from a cell that is not the destination are not believed.
-    for message in [
-        LinkMessage::Accepted { transfer: again },
-        LinkMessage::Resolved { transfer: again, held: true },
-        LinkMessage::Refused { transfer: again, reason: "no".into() },
-        LinkMessage::Resolved { transfer: again, held: false },
-    ] {
+    for message in every_answer(again) {
         core.handle(now, Input::Link { from: far, message });
     }
-    let (_, out) = {
-        let until = at(now, 100_000);
-        run(&mut core, &mut now, until, again)
-    };
+    let (_, out) = run(&mut core, &mut now, 100_000, again);
     assert_eq!(core.outgoing_ships(), vec![s], "another cell's answer believed: {out:?}");
     assert!(!here(&core));
     // The destination refuses: taken back at its next tick.
@@ -1035,10 +998,7 @@ fn a_sources_questions_follow_its_link_and_its_deadlines() {
         now,
         Input::Link { from: east, message: LinkMessage::Refused { transfer: again, reason: "no".into() } },
     );
-    let (_, _) = {
-        let until = at(now, 100_000);
-        run(&mut core, &mut now, until, again)
-    };
+    run(&mut core, &mut now, 100_000, again);
     assert!(here(&core), "not taken back when its destination refused it");
     assert!(core.outgoing_ships().is_empty());
 }
@@ -1057,9 +1017,7 @@ fn a_ship_on_its_way_out_is_refused_if_offered_again() {
     let (w, s) = (h.west, h.record.id);
     let back_west = |m: LinkMessage| match m {
         LinkMessage::Offer { transfer, mut record, resolved_below } => {
-            record.sail[0] -= 10.0;
-            record.spring_position[0] -= 10.0;
-            record.pose.position[0] -= 10.0;
+            shift_x(&mut record, -10.0);
             LinkMessage::Offer { transfer, record, resolved_below }
         }
         m => m,
@@ -1073,4 +1031,21 @@ fn a_ship_on_its_way_out_is_refused_if_offered_again() {
     let reason = format!("ship {s} is already here");
     assert!(h.answers(&out).contains(&LinkMessage::Refused { transfer: TransferId::new(0, 1), reason }), "{out:?}");
     assert!(h.core.sim().ships().iter().all(|e| e.id != s), "a second copy taken");
+}
+
+/// Every answer a destination may give about `transfer`.
+fn every_answer(transfer: TransferId) -> [LinkMessage; 4] {
+    [
+        LinkMessage::Accepted { transfer },
+        LinkMessage::Resolved { transfer, held: true },
+        LinkMessage::Refused { transfer, reason: "no".into() },
+        LinkMessage::Resolved { transfer, held: false },
+    ]
+}
+
+/// Moves a ship's record `dx` metres along x (its sailing state, spring and pose alike).
+fn shift_x(record: &mut ShipRecord, dx: f64) {
+    record.sail[0] += dx;
+    record.spring_position[0] += dx;
+    record.pose.position[0] += dx;
 }
