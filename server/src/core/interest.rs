@@ -934,6 +934,131 @@ mod tests {
         assert!(wholes >= 10, "{wholes} ticks sent whole");
     }
 
+    /// The weight as its doc states it: 1, up to 4 for nearness (linear in distance, none at
+    /// the view's edge or beyond), up to 2 for speed (full at 8 m/s), up to 8 for drift (full
+    /// at 2 m), and a term that is not a number counts in full.
+    #[test]
+    fn the_weight_is_its_four_terms() {
+        let close = |a: f64, b: f64| (a - b).abs() < 1e-12;
+        assert!(close(weight(1_000.0, 1_000.0, 0.0, 0.0), 1.0), "the floor");
+        assert!(close(weight(0.0, 1_000.0, 0.0, 0.0), 5.0), "nearness in full");
+        assert!(close(weight(250.0, 1_000.0, 0.0, 0.0), 4.0), "three quarters of nearness");
+        assert!(close(weight(3_000.0, 1_000.0, 0.0, 0.0), 1.0), "beyond the view: none");
+        assert!(close(weight(1_000.0, 1_000.0, 2.0, 0.0), 1.5), "a quarter of the speed term");
+        assert!(close(weight(1_000.0, 1_000.0, 80.0, 0.0), 3.0), "speed caps at 8 m/s");
+        assert!(close(weight(1_000.0, 1_000.0, -8.0, 0.0), 1.0), "a negative speed adds nothing");
+        assert!(close(weight(1_000.0, 1_000.0, 0.0, 0.5), 3.0), "a quarter of the drift term");
+        assert!(close(weight(1_000.0, 1_000.0, 0.0, 20.0), 9.0), "drift caps at 2 m");
+        assert!(close(weight(500.0, 1_000.0, 4.0, 1.0), 1.0 + 2.0 + 1.0 + 4.0), "all four halfway");
+        assert!(close(weight(1_000.0, 1_000.0, f64::NAN, f64::INFINITY), 11.0), "not numbers count in full");
+        assert!(close(weight(0.0, 0.0, 0.0, 0.0), 5.0), "a zero radius: 0 / 0 counts in full");
+    }
+
+    /// The drift is the distance from the last state sent, dead-reckoned along its velocity
+    /// to now, plus 10 m a radian of heading turned the short way round.
+    #[test]
+    fn the_drift_is_the_dead_reckoning_error_and_the_turn() {
+        let sent = Sent { position: [100.0, -50.0], velocity: [2.0, -1.0], heading: 0.2, time_us: 1_000_000 };
+        let at = |x: f64, y: f64, heading: f32| ShipState { position: [x, y, 0.0], heading, ..ship(1, 0.0, 0.0) };
+        let close = |a: f64, b: f64| (a - b).abs() < 1e-6;
+        // Two and a half seconds later, where the dead reckoning says: no drift.
+        assert!(close(drift(&sent, &at(105.0, -52.5, 0.2), 3_500_000), 0.0));
+        // Off by a 3-4-5 triangle.
+        assert!(close(drift(&sent, &at(108.0, -48.5, 0.2), 3_500_000), 5.0));
+        // Where it was sent, at the time it was sent.
+        assert!(close(drift(&sent, &at(100.0, -50.0, 0.2), 1_000_000), 0.0));
+        // A turn of 0.1 rad counts 1 m.
+        assert!(close(drift(&sent, &at(105.0, -52.5, 0.3), 3_500_000), 1.0));
+        assert!(close(drift(&sent, &at(105.0, -52.5, 0.1), 3_500_000), 1.0));
+        // Across the wrap, the short way round.
+        let wrapped = Sent { heading: 3.1, ..sent };
+        let turned = 10.0 * (std::f64::consts::TAU - f64::from(3.1f32) - f64::from(3.1f32));
+        assert!(close(drift(&wrapped, &at(105.0, -52.5, -3.1), 3_500_000), turned));
+    }
+
+    /// A tick's budget is the floor of its share, never less than a microsecond's tick's.
+    #[test]
+    fn a_ticks_budget_is_the_floor_of_its_share() {
+        let r = Replication { view_radius_m: 2_000.0, budget_bytes_per_s: 1_000_000 };
+        assert_eq!(r.tick_budget(1_999, 65_535), 1_999, "1,999 us of a megabyte a second");
+        assert_eq!(r.tick_budget(0, 65_535), 1, "a zero tick counts one microsecond");
+        assert_eq!(r.tick_budget(-5, 65_535), 1, "and so does a negative one");
+        let slow = Replication { view_radius_m: 2_000.0, budget_bytes_per_s: 15 };
+        assert_eq!(slow.tick_budget(100_000, 1_200), 1, "1.5 bytes a tick is 1");
+        assert_eq!(ship_bits_budget(0), 0);
+        assert_eq!(ship_bits_budget(HEADER_BYTES_MAX + 5), 0, "40 bits of frame and count");
+        assert_eq!(ship_bits_budget(HEADER_BYTES_MAX + 6), 8);
+        assert_eq!(round_robin_ships(1_000, 0), 500, "a zero cost counts as one bit");
+        assert_eq!(staleness_bound_ticks(0, 1_000, 100), Some(1), "an empty view counts as one ship");
+    }
+
+    /// An index built with a cell that is not a positive number uses 1 m cells, and a query
+    /// far wider than its cells visits at most 65 rows of them.
+    #[test]
+    fn an_index_with_no_usable_cell_size_uses_a_metre_and_caps_its_rows() {
+        let ps: Vec<[f64; 2]> = (0..100).map(|i| [0.5, f64::from(i) + 0.5]).collect();
+        for cell in [0.0, -3.0, f64::NAN, f64::INFINITY] {
+            let index = SpatialIndex::build(cell, ps.iter().copied());
+            assert_eq!(index.cell_m, 1.0, "cell {cell}");
+            let mut found = Vec::new();
+            index.near([0.5, 0.5], 0.25, |i| found.push(i));
+            assert_eq!(found, vec![0], "cell {cell}: only the first metre's ship");
+        }
+        let index = SpatialIndex::build(1.0, ps.iter().copied());
+        let mut found = Vec::new();
+        index.near([0.5, 50.5], 1_000.0, |i| found.push(i));
+        found.sort_unstable();
+        // Rows from -950 on, 65 of them: none reach the ships at 0 m and up.
+        assert!(found.is_empty(), "{found:?}");
+        // Rows -3 to 63 asked for, -3 to 61 visited (65 rows): ships 0 to 61.
+        index.near([0.5, 30.5], 33.0, |i| found.push(i));
+        found.sort_unstable();
+        assert_eq!(found, (0..=61).collect::<Vec<_>>());
+    }
+
+    /// A ship that leaves the view for a tick comes back new to it (its lump of priority, and
+    /// ranked as new at the tick it came back), and one that stays keeps its track; the
+    /// largest gap between updates counts only ships that had been sent.
+    #[test]
+    fn a_ship_back_in_view_after_a_tick_away_is_new_again() {
+        fn frame_of(k: i64, ships: &[ShipState]) -> Frame<'_> {
+            Frame::new(k, k as u64, k * 100_000, ships, 2_000.0)
+        }
+        // Its own ship at the origin, ship 1 in view at 100 m, ship 2 at 500 m or far away.
+        let near = |x2: f64| vec![ship(0, 0.0, 0.0), ship(1, 100.0, 0.0), ship(2, x2, 0.0)];
+        let mut interest = Interest::default();
+        let costs = |is: &[u32], out: &mut Vec<usize>| out.extend(is.iter().map(|_| 100));
+        // A budget of nothing but the own ship: the others' tracks age unsent.
+        let ticks = [(1, 500.0), (2, 500.0), (3, 9_000.0), (4, 500.0)];
+        for (k, x2) in ticks {
+            let ships = near(x2);
+            let frame = frame_of(k, &ships);
+            let out = interest.choose(&frame, Some(0), [0.0; 2], 1_000.0, 100, 100, costs);
+            assert_eq!(out, vec![0], "tick {k}");
+        }
+        let track = |i: &Interest, id: u32| i.tracks.iter().find(|t| t.0 == id).map(|t| t.1);
+        let one = track(&interest, 1).expect("ship 1 in view");
+        let two = track(&interest, 2).expect("ship 2 back in view");
+        assert_eq!(one.rank, 2 + 1, "ship 1 has been in view, unsent, since tick 1");
+        assert_eq!(two.rank, 2 * 4 + 1, "ship 2 is new again at tick 4");
+        let w = |d: f64| weight(d, 1_000.0, 1.0, 0.0);
+        assert!((one.priority - (PRIORITY_NEW + 4.0 * w(100.0))).abs() < 1e-9, "{}", one.priority);
+        assert!((two.priority - (PRIORITY_NEW + w(500.0))).abs() < 1e-9, "{}", two.priority);
+        assert_eq!(interest.staleness_max_ticks, 0, "nothing was sent twice");
+        // Now everything fits: ship 1 was never sent, so no gap is counted for it.
+        let ships = near(500.0);
+        interest.choose(&frame_of(5, &ships), Some(0), [0.0; 2], 1_000.0, 10_000, 100, costs);
+        assert_eq!(interest.staleness_max_ticks, 0);
+        let sent = track(&interest, 1).unwrap();
+        assert_eq!((sent.rank, sent.priority), (2 * 5, 0.0));
+        // Sent again three ticks later: a gap of three.
+        for k in 6..=8 {
+            let budget = if k == 8 { 10_000 } else { 100 };
+            interest.choose(&frame_of(k, &ships), Some(0), [0.0; 2], 1_000.0, budget, 100, costs);
+        }
+        assert_eq!(interest.staleness_max_ticks, 3);
+    }
+
     /// Every choice fits its budget, sends its own ship first, and at least `m` by age.
     #[test]
     fn a_choice_fits_its_bits_and_sends_the_oldest() {

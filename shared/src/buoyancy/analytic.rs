@@ -66,3 +66,47 @@ impl WaterSurface for WaveSum {
         self.waves.iter().map(|w| w.water_height(x, y)).sum()
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A wave travelling at 30 degrees: its heights, its crests one wavelength apart along
+    /// its direction and constant across it, its slope the derivative of its height, its
+    /// deep-water phase `sqrt(g k) t`, and a sum the sum of its waves.
+    #[test]
+    fn a_swell_is_its_cosine_and_its_slope_the_derivative() {
+        let d = 30f64.to_radians();
+        let w = Swell { amplitude: 1.5, wavelength: 80.0, direction: d, phase: 0.4 };
+        let k = std::f64::consts::TAU / 80.0;
+        assert_eq!(w.wavenumber(), k);
+        let (x, y) = (13.0, -7.0);
+        let want = 1.5 * (k * (x * d.cos() + y * d.sin()) - 0.4).cos();
+        assert!((w.water_height(x, y) - want).abs() < 1e-12);
+        let (along, across) = ([d.cos(), d.sin()], [-d.sin(), d.cos()]);
+        let at = |s: f64, [u, v]: [f64; 2]| w.water_height(x + s * u, y + s * v);
+        assert!((at(80.0, along) - at(0.0, along)).abs() < 1e-12, "a wavelength on");
+        assert!((at(40.0, along) - at(0.0, along)).abs() > 0.1, "half a wavelength on");
+        assert!((at(55.0, across) - at(0.0, across)).abs() < 1e-12, "along the crest");
+        let e = 1e-5;
+        let fd = [
+            (w.water_height(x + e, y) - w.water_height(x - e, y)) / (2.0 * e),
+            (w.water_height(x, y + e) - w.water_height(x, y - e)) / (2.0 * e),
+        ];
+        let slope = w.slope(x, y);
+        assert!(slope[0].abs() > 0.01 && slope[1].abs() > 0.01, "{slope:?}");
+        for i in 0..2 {
+            assert!((slope[i] - fd[i]).abs() < 1e-8, "slope {slope:?}, by differences {fd:?}");
+        }
+        let deep = Swell::deep_water(1.5, 80.0, d, 12.0);
+        assert_eq!((deep.amplitude, deep.wavelength, deep.direction), (1.5, 80.0, d));
+        assert!((deep.phase - (GRAVITY * k).sqrt() * 12.0).abs() < 1e-12);
+        let other = Swell { amplitude: 0.3, wavelength: 21.0, direction: -1.0, phase: 2.0 };
+        let sum = WaveSum { waves: vec![w, other] };
+        let both = w.water_height(x, y) + other.water_height(x, y);
+        assert!((sum.water_height(x, y) - both).abs() < 1e-15);
+        assert!(other.water_height(x, y).abs() > 0.01);
+        assert_eq!(WaveSum::default().water_height(x, y), 0.0);
+        assert_eq!(FlatSea.water_height(x, y), 0.0);
+    }
+}

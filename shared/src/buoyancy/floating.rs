@@ -88,6 +88,35 @@ mod tests {
         worst
     }
 
+    /// A spring body keeps its x, y and heading, starts at rest with no target, and a step
+    /// that is not a positive finite time changes nothing; a step takes the plane fit's
+    /// target and springs towards it.
+    #[test]
+    fn a_spring_body_steps_only_forward() {
+        let c = test_class();
+        let start = Pose { position: [7.0, -4.0, -2.0], heading: 0.6, pitch: 0.05, roll: -0.02 };
+        let mut body = SpringBody::new(c.clone(), &start, SpringParams::default());
+        assert_eq!((body.x, body.y, body.heading, body.target), (7.0, -4.0, 0.6, None));
+        // The spring keeps its pose as a quaternion: the start to the last bit or so.
+        let start = PoseSpring::at_rest(&start).pose();
+        assert_eq!(FloatingBody::pose(&body), start);
+        let sea = Swell::deep_water(1.5, 120.0, 0.3, 4.0);
+        for dt in [0.0, -1.0, f64::NAN, f64::INFINITY] {
+            assert_eq!(FloatingBody::step(&mut body, dt, &sea), start, "dt {dt}");
+            assert_eq!(body.target, None, "dt {dt}");
+        }
+        let mut spring = body.spring;
+        let want = target_pose(&c, 7.0, -4.0, 0.6, &sea, Some(&start));
+        let got = FloatingBody::step(&mut body, 0.1, &sea);
+        assert_eq!(body.target, Some(want));
+        assert_eq!(got, spring.step(&want.pose, &SpringParams::default(), 0.1));
+        assert_ne!(got, start);
+        let mut force = ForceBody::new(c, &start);
+        let same = force.clone().step(0.1, &sea);
+        assert_eq!(FloatingBody::step(&mut force, 0.1, &sea), same, "the force body's own step");
+        assert_eq!(FloatingBody::pose(&force), force.pose());
+    }
+
     /// Measured (this test class): force 0.008 rad at 30 Hz, 0.049 at 1 Hz, 1.3
     /// (tumbling) at 0.5 Hz; spring 0.017 at 30 Hz (lag of the 0.25 s half-life plus
     /// the 11 % slope underestimate of a 40 m fit over a 120 m wave), 0.008 at 1 Hz.

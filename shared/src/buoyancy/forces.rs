@@ -151,6 +151,98 @@ mod tests {
         assert!(p.pitch.abs() < 1e-3 && p.roll.abs() < 1e-3, "30 Hz not level after 120 s: {p:?}");
     }
 
+    /// A surface at one height everywhere, or not a number west of `x = 0`.
+    struct Level(f64);
+    impl WaterSurface for Level {
+        fn water_height(&self, x: f64, _y: f64) -> f64 {
+            if self.0.is_nan() && x >= 0.0 {
+                0.0
+            } else {
+                self.0
+            }
+        }
+    }
+
+    /// The forces as the module's doc states them: each sample's immersion clamped to the
+    /// hull's depth times `rho g A`, its torque `r x f`, gravity at the origin, and a sample
+    /// under a height that is not a number left out.
+    #[test]
+    fn the_forces_are_the_clamped_immersions_and_their_moments() {
+        let class = test_class();
+        let k = SEA_WATER_DENSITY * GRAVITY * class.sample_area();
+        let weight = class.mass_kg * GRAVITY;
+        // Level, keel 1 m down: every sample 1 m immersed, no torque.
+        let body = ForceBody::new(class.clone(), &Pose::level([5.0, -3.0, -1.0], 0.7));
+        let (f, t) = body.force_and_torque(&FlatSea);
+        assert!((f[2] - (15.0 * k - weight)).abs() < 1e-6 * weight, "{f:?}");
+        assert!(f[0] == 0.0 && f[1] == 0.0 && t.iter().all(|x| x.abs() < 1e-6 * weight), "{f:?} {t:?}");
+        // Ten metres down: the immersion is the hull's depth (6 m), not 10.
+        let deep = ForceBody::new(class.clone(), &Pose::level([0.0, 0.0, -10.0], 0.0));
+        assert!((deep.force_and_torque(&FlatSea).0[2] - (15.0 * 6.0 * k - weight)).abs() < 1e-6 * weight);
+        // Out of the water: gravity alone.
+        let high = ForceBody::new(class.clone(), &Pose::level([0.0, 0.0, 4.0], 0.0));
+        assert_eq!(high.force_and_torque(&FlatSea), ([0.0, 0.0, -weight], [0.0; 3]));
+        // Heading 0, the stern's samples (x < 0) under NaN: the bow's two rows and the
+        // middle row's samples at x = 0 (which see 0) lift, and the lift pitches the bow up.
+        let nan = ForceBody::new(class.clone(), &Pose::level([0.0, 0.0, -1.0], 0.0));
+        let (f, t) = nan.force_and_torque(&Level(f64::NAN));
+        assert!((f[2] - (9.0 * k - weight)).abs() < 1e-6 * weight, "{f:?}");
+        // Samples at x = 8 and 16 m (three each) lift k each: torque about y is -(8 + 16) 3 k.
+        assert!((t[1] + 72.0 * k).abs() < 1e-6 * k && t[0].abs() < 1e-6 * k && t[2].abs() < 1e-6 * k, "{t:?}");
+    }
+
+    /// One step is semi-implicit Euler with the Box2D damping: the velocity from the forces
+    /// then damped, the position from the new velocity, the turn from the new angular
+    /// velocity; a step that is not a positive finite time changes nothing.
+    #[test]
+    fn one_step_is_semi_implicit_euler_with_damping() {
+        let class = test_class();
+        let start = Pose::level([0.0, 0.0, -class.equilibrium_draft()], 0.2);
+        let mut body = ForceBody::new(class.clone(), &start);
+        body.velocity = [1.0, -2.0, 0.0];
+        body.angular_velocity = [0.0, 0.0, 0.3];
+        body.linear_damping = 0.5;
+        body.angular_damping = 2.0;
+        for dt in [0.0, -0.1, f64::NAN, f64::INFINITY] {
+            let before = body.clone();
+            assert_eq!(body.step(dt, &FlatSea), before.pose(), "dt {dt}");
+            assert_eq!(body, before, "dt {dt}");
+        }
+        // At equilibrium the forces are nil: damping alone.
+        let dt = 0.1;
+        let pose = body.step(dt, &FlatSea);
+        let (lin, ang) = (1.0 / (1.0 + 0.5 * dt), 1.0 / (1.0 + 2.0 * dt));
+        let v = [lin, -2.0 * lin, 0.0];
+        assert!((0..3).all(|i| (body.velocity[i] - v[i]).abs() < 1e-9), "{:?}", body.velocity);
+        let p = [dt * v[0], dt * v[1], -class.equilibrium_draft()];
+        assert!((0..3).all(|i| (pose.position[i] - p[i]).abs() < 1e-9), "{:?}", pose.position);
+        assert!((body.angular_velocity[2] - 0.3 * ang).abs() < 1e-9, "{:?}", body.angular_velocity);
+        assert!((pose.heading - (0.2 + 0.3 * ang * dt)).abs() < 1e-9, "{}", pose.heading);
+        // Out of the water, a free fall: g dt of speed, damped, in the first step.
+        let mut falling = ForceBody::new(class, &Pose::level([0.0, 0.0, 10.0], 0.0));
+        falling.step(dt, &FlatSea);
+        assert!((falling.velocity[2] + GRAVITY * dt * lin).abs() < 1e-12, "{:?}", falling.velocity);
+        assert!((falling.position[2] - (10.0 - GRAVITY * dt * lin * dt)).abs() < 1e-12);
+    }
+
+    /// The world's inverse inertia is the body's rotated: yawed a quarter turn, a torque
+    /// about world x turns the ship about its own y axis (its pitch inertia), and one about
+    /// world y about its x axis (its roll inertia).
+    #[test]
+    fn the_inverse_inertia_follows_the_orientation() {
+        let class = test_class();
+        let i = class.inertia();
+        assert!(i[0] < i[1] && i[1] < i[2], "{i:?}");
+        let level = ForceBody::new(class.clone(), &Pose::level([0.0; 3], 0.0));
+        let a = level.world_inverse_inertia([1.0, 2.0, 3.0]);
+        let want = [1.0 / i[0], 2.0 / i[1], 3.0 / i[2]];
+        assert!((0..3).all(|k| (a[k] - want[k]).abs() < 1e-12 * want[k].abs()), "{a:?} {want:?}");
+        let yawed = ForceBody::new(class, &Pose::level([0.0; 3], std::f64::consts::FRAC_PI_2));
+        let a = yawed.world_inverse_inertia([1.0, 2.0, 3.0]);
+        let want = [1.0 / i[1], 2.0 / i[0], 3.0 / i[2]];
+        assert!((0..3).all(|k| (a[k] - want[k]).abs() < 1e-9 * want[k].abs()), "{a:?} {want:?}");
+    }
+
     /// Heave `w = sqrt(g / d_eq) = 1.98 rad/s` for the test class: 1 Hz is just inside
     /// the explicit limit `w dt < 2` and rings, 0.5 Hz (`w dt = 3.96`) is unstable and
     /// only the immersion clamp keeps it bounded (it leaps out of the water).

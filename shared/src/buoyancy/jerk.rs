@@ -71,6 +71,32 @@ mod tests {
         assert!((got - 12.0).abs() < 1e-9, "jerk of 2t^3 is 12, got {got}, allowed 1e-9");
     }
 
+    /// Windows with a value that is not a number, or times that do not increase, are left
+    /// out of the mean, and the others count pitch and roll together.
+    #[test]
+    fn bad_windows_are_left_out_of_the_mean() {
+        // Pitch 2 t^3 (jerk 12), roll -t^3 (jerk -6): every valid window gives 144 + 36.
+        let sample = |t: f64| (t, 2.0 * t * t * t, -t * t * t);
+        let mut samples: Vec<_> = (0..12).map(|i| sample(f64::from(i) * 0.1)).collect();
+        samples[4].1 = f64::NAN; // four windows hold it
+        samples[9].0 = samples[8].0; // three windows have a repeated time
+        let got = rms_angular_jerk(&samples);
+        assert!((got - 180f64.sqrt()).abs() < 1e-6, "{got}, want {}", 180f64.sqrt());
+        // One window left, the rest bad: its jerk alone.
+        let mut one: Vec<_> = (0..4).map(|i| sample(f64::from(i) * 0.2)).collect();
+        one.push((0.1, 0.0, 0.0));
+        assert!((rms_angular_jerk(&one) - 180f64.sqrt()).abs() < 1e-6);
+        // A roll of infinity in the only window: nothing valid.
+        let mut inf: Vec<_> = (0..4).map(|i| sample(f64::from(i) * 0.2)).collect();
+        inf[2].2 = f64::INFINITY;
+        assert_eq!(rms_angular_jerk(&inf), 0.0);
+        // A time that is not finite: its window (whose third difference would be 0) is left
+        // out, not counted as still.
+        let mut t_inf: Vec<_> = (0..5).map(|i| sample(f64::from(i) * 0.2)).collect();
+        t_inf[4].0 = f64::INFINITY;
+        assert!((rms_angular_jerk(&t_inf) - 180f64.sqrt()).abs() < 1e-6, "{}", rms_angular_jerk(&t_inf));
+    }
+
     #[test]
     fn degenerate_input_gives_zero_not_nan() {
         assert_eq!(rms_angular_jerk(&[]), 0.0);

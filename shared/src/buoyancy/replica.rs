@@ -58,8 +58,9 @@ impl Replica {
         wind: Wind,
         sea: &(impl WaterSurface + ?Sized),
     ) {
-        let dt = (t_us - self.time_us) as f64 * 1e-6;
-        if dt.is_nan() || dt <= 0.0 {
+        // Saturating: a time of i64::MIN is earlier, not (wrapped) far later.
+        let dt = t_us.saturating_sub(self.time_us) as f64 * 1e-6;
+        if dt <= 0.0 {
             return;
         }
         let sail = match update {
@@ -95,6 +96,49 @@ mod tests {
     use crate::scene;
     use crate::sea::SeaState;
     use crate::WorldTime;
+
+    /// Between updates a replica sails on its last orders by the shared model (the wind
+    /// turned to where it blows from), at an update it takes the server's state and orders
+    /// (clamped), its pose is the spring stepped towards the plane fit at its new place, and
+    /// a time that is not later changes nothing.
+    #[test]
+    fn a_replica_sails_on_its_orders_between_updates_and_never_goes_back() {
+        use crate::buoyancy::analytic::Swell;
+        use crate::buoyancy::hull::tests::test_class;
+        let sea = Swell::deep_water(1.0, 90.0, 0.4, 3.0);
+        let state = SailState { x: 10.0, y: -20.0, heading: 0.5, speed: 3.0 };
+        let orders = ShipInput { helm: 7.0, sail: 0.8 };
+        let wind = Wind { speed: 12.0, dir: 1.0 };
+        let t0 = 5_000_000;
+        let mut r = Replica::new(test_class(), state, orders, t0, &sea).unwrap();
+        assert_eq!(r.orders, ShipInput { helm: 1.0, sail: 0.8 }, "clamped");
+        assert_eq!((r.ship.sail, r.ship.time, r.time_us), (state, 5.0, t0));
+        let at_rest = target_pose(&r.ship.class, 10.0, -20.0, 0.5, &sea, None).pose;
+        assert_eq!(*r.pose(), at_rest, "at rest on its target");
+
+        let mut want = state;
+        sailing::step(&mut want, &r.ship.sail_params, r.orders, 12.0, 1.0 + PI, 0.25);
+        let mut spring = r.ship.spring;
+        r.advance(t0 + 250_000, None, wind, &sea);
+        assert_eq!(r.ship.sail, want);
+        assert!(want.speed != 3.0 && want.heading != 0.5, "the orders sailed it: {want:?}");
+        assert_eq!((r.time_us, r.ship.time), (t0 + 250_000, 5.25));
+        let target = target_pose(&r.ship.class, want.x, want.y, want.heading, &sea, Some(&at_rest));
+        assert_eq!(*r.pose(), spring.step(&target.pose, &r.ship.spring_params, 0.25));
+        assert_eq!(r.ship.target, Some(target));
+
+        let before = (r.ship.sail, *r.pose(), r.orders, r.time_us, r.ship.time);
+        let other = SailState { x: 0.0, y: 0.0, heading: -1.0, speed: 9.0 };
+        for t in [t0 + 250_000, t0, i64::MIN] {
+            r.advance(t, Some((other, ShipInput::default())), wind, &sea);
+            assert_eq!((r.ship.sail, *r.pose(), r.orders, r.time_us, r.ship.time), before, "to {t}");
+        }
+
+        r.advance(t0 + 350_000, Some((other, ShipInput { helm: -3.0, sail: f64::NAN })), wind, &sea);
+        assert_eq!(r.ship.sail, other, "the server's state as it came");
+        assert_eq!(r.orders, ShipInput { helm: -1.0, sail: 0.0 });
+        assert_eq!(r.time_us, t0 + 350_000);
+    }
 
     /// The agreement the issue asks for at 10 Hz.
     const HEAVE_M: f64 = 0.01;

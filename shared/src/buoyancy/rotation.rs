@@ -114,4 +114,103 @@ mod tests {
         let id = q.compose(q.conjugate());
         assert!((id.w - 1.0).abs() < 1e-15, "q q* = 1, w off by {}", (id.w - 1.0).abs());
     }
+
+    fn close(a: Vec3, b: Vec3, tol: f64) -> bool {
+        (0..3).all(|i| (a[i] - b[i]).abs() <= tol)
+    }
+
+    /// The vector helpers on components that are all different, so that a swapped index or
+    /// sign shows.
+    #[test]
+    fn the_vector_helpers_are_their_formulas() {
+        let (a, b) = ([2.0, -3.0, 5.0], [7.0, 11.0, -13.0]);
+        assert_eq!(dot(a, b), 14.0 - 33.0 - 65.0);
+        assert_eq!(cross(a, b), [-3.0 * -13.0 - 5.0 * 11.0, 5.0 * 7.0 - 2.0 * -13.0, 2.0 * 11.0 - -3.0 * 7.0]);
+        assert_eq!(cross([1.0, 0.0, 0.0], [0.0, 1.0, 0.0]), [0.0, 0.0, 1.0], "right-handed");
+        assert_eq!(add_scaled(a, 0.5, b), [5.5, 2.5, -1.5]);
+        assert_eq!(norm([3.0, -4.0, 12.0]), 13.0);
+        assert_eq!(normalized([0.0, -3.0, 4.0]), Some([0.0, -0.6, 0.8]));
+        for bad in [[0.0; 3], [f64::INFINITY, 0.0, 0.0], [f64::NAN, 1.0, 0.0], [1e300, 1e300, 0.0]] {
+            assert_eq!(normalized(bad), None, "{bad:?}");
+        }
+    }
+
+    /// Composing is applying one rotation after the other (`other` first), the conjugate
+    /// undoes a rotation, and `rotate` is the rotation matrix of the quaternion.
+    #[test]
+    fn compose_rotate_and_conjugate_agree_with_the_rotation_matrix() {
+        let q1 = Quat::from_axis_angle(normalized([1.0, 2.0, -2.0]).unwrap(), 0.7);
+        let q2 = Quat::from_axis_angle(normalized([-3.0, 0.5, 1.0]).unwrap(), -1.9);
+        let p = [0.3, -1.7, 2.2];
+        let matrix = |q: Quat| {
+            let (w, [x, y, z]) = (q.w, q.v);
+            [
+                [1.0 - 2.0 * (y * y + z * z), 2.0 * (x * y - w * z), 2.0 * (x * z + w * y)],
+                [2.0 * (x * y + w * z), 1.0 - 2.0 * (x * x + z * z), 2.0 * (y * z - w * x)],
+                [2.0 * (x * z - w * y), 2.0 * (y * z + w * x), 1.0 - 2.0 * (x * x + y * y)],
+            ]
+        };
+        for q in [q1, q2, q1.compose(q2), q2.compose(q1)] {
+            let m = matrix(q);
+            let want = [0, 1, 2].map(|r| dot(m[r], p));
+            assert!(close(q.rotate(p), want, 1e-14), "{q:?}: {:?} against {want:?}", q.rotate(p));
+            assert!(close(q.conjugate().rotate(q.rotate(p)), p, 1e-14), "{q:?}");
+        }
+        assert!(close(q1.compose(q2).rotate(p), q1.rotate(q2.rotate(p)), 1e-14), "q2 first");
+        assert!(!close(q1.compose(q2).rotate(p), q2.compose(q1).rotate(p), 1e-3), "the order matters");
+        let c = q1.compose(q2);
+        assert!((c.w * c.w + dot(c.v, c.v) - 1.0).abs() < 1e-15, "a product of unit quaternions is unit");
+        assert_eq!(q1.conjugate(), Quat { w: q1.w, v: q1.v.map(|c| -c) });
+        // About z by a quarter turn: x to y, y to -x.
+        let yaw = Quat::from_axis_angle([0.0, 0.0, 1.0], std::f64::consts::FRAC_PI_2);
+        assert!(close(yaw.rotate([0.0, 1.0, 0.0]), [-1.0, 0.0, 0.0], 1e-15));
+        assert!((yaw.w - std::f64::consts::FRAC_1_SQRT_2).abs() < 1e-16);
+    }
+
+    /// Rescaling keeps the rotation; a quaternion of no length or not finite is the identity.
+    #[test]
+    fn a_quaternion_is_normalized_or_is_the_identity() {
+        let q = Quat::from_axis_angle(normalized([1.0, -1.0, 0.5]).unwrap(), 1.2);
+        let scaled = Quat { w: 3.0 * q.w, v: q.v.map(|c| 3.0 * c) };
+        let n = scaled.normalized();
+        assert!((n.w - q.w).abs() < 1e-15 && close(n.v, q.v, 1e-15), "{n:?} against {q:?}");
+        for bad in [
+            Quat { w: 0.0, v: [0.0; 3] },
+            Quat { w: f64::INFINITY, v: [0.0; 3] },
+            Quat { w: f64::NAN, v: [1.0, 0.0, 0.0] },
+            Quat { w: 1e200, v: [1e200, 0.0, 0.0] },
+        ] {
+            assert_eq!(bad.normalized(), Quat::IDENTITY, "{bad:?}");
+        }
+    }
+
+    /// The exponential's series (rotations under 1e-4 rad) is the closed form to the last
+    /// digits, and no rotation is the identity exactly; the logarithm takes the short way
+    /// (angle at most pi) for either sign of the quaternion, and its limit for a vector part
+    /// of no length holds for any scale.
+    #[test]
+    fn exp_and_log_at_their_small_angle_branches_and_either_sign() {
+        assert_eq!(Quat::exp([0.0; 3]), Quat::IDENTITY);
+        for a in [9e-5, 5e-5, 1e-6] {
+            let r = [0.6 * a, 0.0, -0.8 * a];
+            let q = Quat::exp(r);
+            let s = (0.5 * a).sin() / a;
+            assert!(close(q.v, r.map(|c| c * s), 1e-19), "{a}: {:?}", q.v);
+            assert!((q.w - (0.5 * a).cos()).abs() < 1e-16);
+        }
+        let r = [0.4, -0.3, 1.2];
+        let q = Quat::exp(r);
+        let minus = Quat { w: -q.w, v: q.v.map(|c| -c) };
+        assert!(close(minus.log(), r, 1e-14), "the same rotation: {:?}", minus.log());
+        // Beyond a half turn the logarithm gives the shorter rotation the other way.
+        let long = [0.0, 0.0, 4.0];
+        let short = Quat::exp(long).log();
+        assert!(close(short, [0.0, 0.0, 4.0 - std::f64::consts::TAU], 1e-14), "{short:?}");
+        // A vector part under 1e-12: the limit of angle / |v| is 2 / w.
+        for w in [1.0, 2.0, 0.5] {
+            let q = Quat { w, v: [1e-13, 0.0, -2e-13] };
+            let want = q.v.map(|c| c * 2.0 * (norm(q.v).atan2(w)) / norm(q.v));
+            assert!(close(q.log(), want, 1e-25), "w {w}: {:?} against {want:?}", q.log());
+        }
+    }
 }
