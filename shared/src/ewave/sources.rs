@@ -191,3 +191,161 @@ pub(crate) fn add_explosion_response(
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn hull() -> HullSource {
+        HullSource::new([3.0, -4.0], [2.0, 1.0], 6.0, 2.0, 0.4)
+    }
+
+    /// A hull heads along its velocity (0 at rest), and is valid while every value is finite
+    /// and its length and beam positive; an explosion while every value is finite, its radius
+    /// positive and its energy not negative.
+    #[test]
+    fn validity_names_every_field() {
+        let h = hull();
+        assert_eq!(h.heading, 1f64.atan2(2.0));
+        assert_eq!(h.strength_rate, 0.0);
+        assert_eq!(HullSource::new([0.0; 2], [0.0; 2], 6.0, 2.0, 0.4).heading, 0.0);
+        assert_eq!(HullSource::new([0.0; 2], [0.0, -2.0], 6.0, 2.0, 0.4).heading, -PI / 2.0);
+        assert_eq!(HullSource::new([0.0; 2], [-1.0, 0.0], 6.0, 2.0, 0.4).heading, PI);
+        assert!(h.is_valid());
+        let fields: [fn(&mut HullSource) -> &mut f64; 9] = [
+            |h| &mut h.position[0],
+            |h| &mut h.position[1],
+            |h| &mut h.velocity[0],
+            |h| &mut h.velocity[1],
+            |h| &mut h.heading,
+            |h| &mut h.length,
+            |h| &mut h.beam,
+            |h| &mut h.strength,
+            |h| &mut h.strength_rate,
+        ];
+        for (f, field) in fields.iter().enumerate() {
+            for bad in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
+                let mut h = hull();
+                *field(&mut h) = bad;
+                assert!(!h.is_valid(), "field {f} = {bad}");
+            }
+        }
+        for (length, beam) in [(0.0, 2.0), (-1.0, 2.0), (6.0, 0.0), (6.0, -2.0)] {
+            assert!(!HullSource { length, beam, ..h }.is_valid(), "length {length}, beam {beam}");
+        }
+        assert!(HullSource { strength: -1.0, strength_rate: -3.0, ..h }.is_valid(), "a hull may lift");
+
+        let e = Explosion { position: [1.0, 2.0], time: -3.0, radius: 4.0, energy: 0.0 };
+        assert!(e.is_valid(), "no energy is valid");
+        let fields: [fn(&mut Explosion) -> &mut f64; 5] =
+            [|e| &mut e.position[0], |e| &mut e.position[1], |e| &mut e.time, |e| &mut e.radius, |e| &mut e.energy];
+        for (f, field) in fields.iter().enumerate() {
+            for bad in [f64::NAN, f64::INFINITY] {
+                let mut e = e;
+                *field(&mut e) = bad;
+                assert!(!e.is_valid(), "field {f} = {bad}");
+            }
+        }
+        for (radius, energy) in [(0.0, 1.0), (-4.0, 1.0), (4.0, -1e-9)] {
+            assert!(!Explosion { radius, energy, ..e }.is_valid(), "radius {radius}, energy {energy}");
+        }
+    }
+
+    /// The crater's amplitude is the energy's square root over the unit crater's energy,
+    /// summed here over every 2-D bin off the Nyquist lines and k = 0 (the separable sum in
+    /// the function), negative (a crater), and 0 for no energy.
+    #[test]
+    fn the_craters_amplitude_carries_its_energy() {
+        let modes = ModeTable::new(32, 1.5, f64::INFINITY, 9.81);
+        let (density, sigma) = (1025.0, 2.5);
+        let e = Explosion { position: [0.0; 2], time: 0.0, radius: 2.0 * sigma, energy: 5e6 };
+        let mut sum = 0.0;
+        for j in (0..32).filter(|&j| !modes.is_nyquist(j)) {
+            for i in (0..32).filter(|&i| !modes.is_nyquist(i)) {
+                if i != 0 || j != 0 {
+                    sum += (-(modes.k1[i].powi(2) + modes.k1[j].powi(2)) * sigma * sigma).exp();
+                }
+            }
+        }
+        let unit = density * 1.5 * 1.5 * 9.81 * sum / (2.0 * 32.0 * 32.0);
+        let a = e.amplitude(&modes, density);
+        assert!((a + (5e6 / unit).sqrt()).abs() < 1e-9 * a.abs(), "{a} against {}", -(5e6 / unit).sqrt());
+        let four = Explosion { energy: 2e7, ..e }.amplitude(&modes, density);
+        assert!((four - 2.0 * a).abs() < 1e-12 * a.abs(), "four times the energy, twice the amplitude");
+        assert_eq!(Explosion { energy: 0.0, ..e }.amplitude(&modes, density), 0.0);
+        assert_eq!(Explosion { energy: -1.0, ..e }.amplitude(&modes, density), 0.0);
+        assert_eq!(e.amplitude(&modes, 0.0), 0.0, "no density: no unit energy");
+        assert_eq!(e.amplitude(&modes, f64::NAN), 0.0);
+    }
+
+    /// An explosion's response is, bin by bin, the crater `A exp(-k^2 sigma^2 / 2)` shifted
+    /// to its place by `exp(-i k.x)` and evolved over its age by the exact propagator (height
+    /// `cos(w t)`, potential `-g sin(w t) / w`); the Nyquist lines and k = 0 get nothing, and it
+    /// adds to what the spectrum held.
+    #[test]
+    fn an_explosions_response_is_its_evolved_crater() {
+        let (n, dx, g, density) = (16, 2.0, 9.81, 1025.0);
+        let modes = ModeTable::new(n, dx, f64::INFINITY, g);
+        let e = Explosion { position: [0.0; 2], time: 0.0, radius: 5.0, energy: 1e6 };
+        let (rel, age) = ([7.0, -3.0], 1.5);
+        let mut out = vec![Complex64::new(0.25, -0.5); n * n];
+        add_explosion_response(&modes, &e, rel, age, density, &mut out);
+        let a = e.amplitude(&modes, density);
+        let mut touched = 0;
+        for j in 0..n {
+            for i in 0..n {
+                let got = out[j * n + i] - Complex64::new(0.25, -0.5);
+                if modes.is_nyquist(i) || modes.is_nyquist(j) || (i == 0 && j == 0) {
+                    assert_eq!(got, Complex64::new(0.0, 0.0), "bin ({i}, {j})");
+                    continue;
+                }
+                let (kx, ky) = (modes.k1[i], modes.k1[j]);
+                let h0 = Complex64::from_polar(1.0, -(kx * rel[0] + ky * rel[1]))
+                    * (a * (-0.5 * (kx * kx + ky * ky) * 2.5 * 2.5).exp());
+                let w = modes.omega[j * n + i];
+                let want = h0 * (w * age).cos() + Complex64::new(0.0, 1.0) * (-h0 * g * (w * age).sin() / w);
+                assert!((got - want).norm() < 1e-9 * a.abs(), "bin ({i}, {j}): {got} against {want}");
+                touched += usize::from(got.norm() > 1e-6 * a.abs());
+            }
+        }
+        assert!(touched > 50, "{touched} bins");
+        let mut none = vec![Complex64::new(0.0, 0.0); n * n];
+        add_explosion_response(&modes, &Explosion { energy: 0.0, ..e }, rel, age, density, &mut none);
+        assert!(none.iter().all(|c| c.norm() == 0.0));
+    }
+
+    /// A hull's response does not depend on which way its long axis is named: heading it a
+    /// quarter turn further with its length and beam swapped is the same pressure; a hull of
+    /// no strength and no rate adds nothing, and the response is linear in the strength.
+    #[test]
+    fn a_hulls_response_is_its_pressure_shape() {
+        let (n, dx, g) = (32, 1.0, 9.81);
+        let modes = ModeTable::new(n, dx, f64::INFINITY, g);
+        let (rel, t) = ([11.0, 6.5], 0.4);
+        let response = |h: &HullSource| {
+            let mut out = vec![Complex64::new(0.0, 0.0); n * n];
+            add_hull_response(&modes, h, rel, t, &mut out);
+            out
+        };
+        let h = HullSource { strength_rate: 0.3, ..hull() };
+        let base = response(&h);
+        let scale = base.iter().map(|c| c.norm()).fold(0.0, f64::max);
+        assert!(scale > 1e-6, "{scale}");
+        let turned = response(&HullSource { heading: h.heading + PI / 2.0, length: h.beam, beam: h.length, ..h });
+        let off = base.iter().zip(&turned).map(|(a, b)| (a - b).norm()).fold(0.0, f64::max);
+        assert!(off < 1e-9 * scale, "{off} of {scale}");
+        let elongated = response(&HullSource { length: 2.0 * h.length, ..h });
+        let off = base.iter().zip(&elongated).map(|(a, b)| (a - b).norm()).fold(0.0, f64::max);
+        assert!(off > 1e-3 * scale, "the length matters");
+        assert!(response(&HullSource { strength: 0.0, strength_rate: 0.0, ..h }).iter().all(|c| c.norm() == 0.0));
+        let double = response(&HullSource { strength: 2.0 * h.strength, strength_rate: 2.0 * h.strength_rate, ..h });
+        let off = base.iter().zip(&double).map(|(a, b)| (2.0 * a - b).norm()).fold(0.0, f64::max);
+        assert!(off < 1e-9 * scale, "linear: {off} of {scale}");
+        for (i, c) in base.iter().enumerate() {
+            let (bi, bj) = (i % n, i / n);
+            if modes.is_nyquist(bi) || modes.is_nyquist(bj) || i == 0 {
+                assert_eq!(*c, Complex64::new(0.0, 0.0), "bin ({bi}, {bj})");
+            }
+        }
+    }
+}
