@@ -106,3 +106,47 @@ pub(crate) fn centroid_x(w: &[f64], n: usize, dx: f64) -> f64 {
     }
     swx / sw
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The weighted mean distance takes the shorter way round the periodic grid, and the
+    /// weights weigh.
+    #[test]
+    fn the_centroid_radius_is_the_minimum_image_mean() {
+        let (n, dx) = (16, 2.0);
+        let mut w = vec![0.0; n * n];
+        w[3 * n + 5] = 1.0; // (10, 6): 6 m east
+        w[3 * n + 14] = 3.0; // (28, 6): 24 m east or 8 m west, round the 32 m grid
+        w[7 * n + 2] = 2.0; // (4, 14): 8 m north
+        let r = centroid_radius(&w, n, dx, [4.0, 6.0]);
+        assert!((r - (6.0 + 3.0 * 8.0 + 2.0 * 8.0) / 6.0).abs() < 1e-12, "{r}");
+        // Diagonal, across both edges: (30, 30) from (2, 2) is (-4, -4).
+        let mut d = vec![0.0; n * n];
+        d[15 * n + 15] = 1.0;
+        let r = centroid_radius(&d, n, dx, [2.0, 2.0]);
+        assert!((r - 32f64.sqrt()).abs() < 1e-12, "{r}");
+    }
+
+    /// Zero crossings interpolated between samples give the carrier's wavelength, up and
+    /// down crossings alike; fewer than three crossings give no wavelength.
+    #[test]
+    fn the_rows_wavelength_is_the_spacing_of_its_zero_crossings() {
+        let (n, dx) = (64, 0.5);
+        let lambda = 7.3;
+        let mut h = vec![0.0; n * n];
+        for (i, v) in h[5 * n..6 * n].iter_mut().enumerate() {
+            *v = (std::f64::consts::TAU * (i as f64 * dx) / lambda + 0.3).sin();
+        }
+        let wl = row_wavelength(&h, n, dx, 5, 0, n - 1);
+        // Linear interpolation of a sine sampled 14.6 times a wavelength: well under 1%.
+        assert!((wl / lambda - 1.0).abs() < 2e-3, "{wl}");
+        assert!(row_wavelength(&h, n, dx, 5, 0, 9).is_nan(), "two crossings in 4.5 m");
+        assert!(row_wavelength(&h, n, dx, 4, 0, n - 1).is_nan(), "a flat row");
+        // A square wave, crossings exactly at the samples' midpoints.
+        let sq: Vec<f64> = (0..n * n).map(|i| if (i % n) / 4 % 2 == 0 { 1.0 } else { -1.0 }).collect();
+        let wl = row_wavelength(&sq, n, dx, 0, 0, n - 1);
+        assert!((wl - 8.0 * dx).abs() < 1e-12, "{wl}");
+    }
+}

@@ -340,3 +340,36 @@ fn every_limit_admits_its_documented_value_and_refuses_the_next() {
 fn the_alpn_names_the_protocol_version() {
     assert_eq!(ALPN, format!("swell/{PROTOCOL_VERSION}").as_bytes());
 }
+
+/// A class crosses the wire and back unchanged, in either layout; a pong echoes its ping
+/// with the server's two times; a snapshot's model sails in the snapshot's wind.
+#[test]
+fn classes_pongs_and_models_carry_what_they_are_given() {
+    use crate::buoyancy::{SailParams, SampleLayout, ShipClass};
+    let grid = ShipClass {
+        name: "brig".into(),
+        length_m: 31.5,
+        beam_m: 8.25,
+        draft_m: 3.5,
+        mass_kg: 410_000.0,
+        block_coefficient: 0.62,
+        layout: SampleLayout::Grid { along: 7, across: 3 },
+    };
+    let keel = ShipClass { name: "cutter".into(), layout: SampleLayout::KeelAndBeam { n: 9 }, ..grid.clone() };
+    for class in [grid, keel] {
+        let info = ShipClassInfo::from(&class);
+        assert_eq!(info.name, class.name);
+        assert_eq!(info.class(), class);
+    }
+    let ping = ClockPing { client_send_us: -12_345, seq: 77 };
+    let pong = ClockPong::reply(&ping, 1_000_001, 1_000_250);
+    assert_eq!(
+        pong,
+        ClockPong { seq: 77, client_send_us: -12_345, server_recv_us: 1_000_001, server_send_us: 1_000_250 }
+    );
+    let mut snapshot = packed_snapshot();
+    snapshot.wind = [11.5, -0.75];
+    let params = SailParams { max_speed_mps: 6.5, ..SailParams::default() };
+    let model = snapshot.model(params);
+    assert_eq!((model.params, model.wind.speed, model.wind.dir), (params, 11.5, -0.75));
+}

@@ -370,4 +370,30 @@ mod tests {
         assert_eq!(v["spectra"][1]["spreading"]["name"], "cos2s");
         assert!(plan.to_table().contains("var exp m2"));
     }
+
+    /// The peak's wavelength is its period's on deep water (`g T^2 / 2 pi`), and the table
+    /// shows the figures it holds: the peak, each band's line and each feature's saving in
+    /// percent; a figure that is missing shows as a dash.
+    #[test]
+    fn the_table_shows_the_resolved_figures() {
+        let path = format!("{}/../scenes/open_ocean.toml", env!("CARGO_MANIFEST_DIR"));
+        let scene = crate::scene::load(path).unwrap();
+        let plan = resolve_scene(&scene).unwrap();
+        let (tp, wl) = (plan.peak_period_s.unwrap(), plan.peak_wavelength_m.unwrap());
+        let deep = dispersion::GRAVITY * tp * tp / std::f64::consts::TAU;
+        assert!(plan.depth_m.is_none() && (wl / deep - 1.0).abs() < 1e-9, "{wl} m against {deep} m");
+        let table = plan.to_table();
+        assert!(table.contains(&format!("peak period {tp:.2} s  peak wavelength {wl:.1} m")), "{table}");
+        let b = &plan.bands[2];
+        let line = format!("{:>4} {:>10.3} {:>5} {:>8.4}", b.index, b.patch_m, b.n, b.dx_m);
+        assert!(table.contains(&line), "{line:?} in {table}");
+        let server = plan.server.as_ref().unwrap();
+        let f = server.features.iter().find(|f| f.cost_saved.relative > 0.0).expect("a feature that saves");
+        let saved = format!("saves {:>5.1}%  {}", 100.0 * f.cost_saved.relative, f.reason);
+        assert!(table.contains(&saved), "{saved:?} in {table}");
+        assert_eq!(opt(None, 2), "-");
+        assert_eq!(opt(Some(1.23456), 2), "1.23");
+        let calm = ResolvedSea { peak_period_s: None, peak_wavelength_m: None, ..plan };
+        assert!(calm.to_table().contains("peak period - s  peak wavelength - m"));
+    }
 }
