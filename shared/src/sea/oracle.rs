@@ -150,3 +150,67 @@ impl crate::surface::WaterSurface for DirectSum {
         self.height_at(x, y).height_m
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::sea::cascade::tests::test_world;
+    use crate::sea::height::QueryStatus;
+
+    /// The oracle against itself: its variance is the mean square height over a band's
+    /// grid (the modes are that grid's Fourier modes), its slopes and displacement
+    /// derivatives are central differences of its heights and displacements, its fields are
+    /// in the documented order, and a height query lands where it was asked.
+    #[test]
+    fn the_direct_sum_is_consistent_with_itself() {
+        let mut world = test_world();
+        world.bands.n = crate::sea::bands::BandSizes::All(32);
+        let t = WorldTime::from_secs_f64(123.5).unwrap();
+        let spec = world.layout().unwrap()[1];
+        let sum = DirectSum::with_bands(&world, t, Some(&[spec.index])).unwrap();
+        assert!(!sum.is_empty() && sum.len() < 32 * 32 && sum.len() > 10, "{} components", sum.len());
+        let (n, dx) = (spec.n, spec.dx());
+        let mut mean_square = 0.0;
+        for j in 0..n {
+            for i in 0..n {
+                mean_square += sum.sample(i as f64 * dx, j as f64 * dx).displacement[2].powi(2);
+            }
+        }
+        mean_square /= (n * n) as f64;
+        assert!((sum.variance() - mean_square).abs() < 1e-12 * mean_square, "{} {mean_square}", sum.variance());
+
+        let (x, y, e) = (3.7 * dx, -1.3 * dx, 1e-4 * dx);
+        let s = sum.sample(x, y);
+        let d = |x: f64, y: f64| sum.sample(x, y).displacement;
+        let (ddx, ddy) = (
+            [0, 1, 2].map(|k| (d(x + e, y)[k] - d(x - e, y)[k]) / (2.0 * e)),
+            [0, 1, 2].map(|k| (d(x, y + e)[k] - d(x, y - e)[k]) / (2.0 * e)),
+        );
+        let scale = s.slope[0].abs().max(s.slope[1].abs());
+        assert!(scale > 1e-4, "a sea with slopes: {s:?}");
+        let want = [ddx[2], ddy[2], ddx[0], ddy[1], ddy[0]];
+        let got = [s.slope[0], s.slope[1], s.derivatives[0], s.derivatives[1], s.derivatives[2]];
+        for k in 0..5 {
+            assert!((got[k] - want[k]).abs() < 1e-6 * scale, "{k}: {got:?} against {want:?}");
+        }
+        // dDx/dy = dDy/dx: the displacement is a gradient.
+        assert!((ddx[1] - ddy[0]).abs() < 1e-6 * scale);
+        assert!(s.displacement[0].abs() > 1e-4 && s.displacement[1].abs() > 1e-4, "{s:?}");
+        let [dx_, dy_, h] = s.displacement;
+        assert_eq!(s.fields(), [dx_, dy_, h, s.slope[0], s.slope[1], got[2], got[3], got[4]]);
+        let (disp, jac) = sum.displacement_and_jacobian(x, y);
+        assert_eq!((disp, jac), (s.displacement, [got[2], got[4], got[4], got[3]]));
+
+        // Asked at the displaced point of (x, y): the height there, from (x, y).
+        let q = sum.height_at(x + dx_, y + dy_);
+        assert_eq!(q.status, QueryStatus::Converged);
+        assert!((q.height_m - h).abs() < 1e-8 && (q.source[0] - x).abs() < 1e-6 && (q.source[1] - y).abs() < 1e-6);
+        assert_eq!(crate::surface::WaterSurface::water_height(&sum, x + dx_, y + dy_), q.height_m);
+        // The whole world's sum holds every band's components.
+        let all = DirectSum::new(&world, t).unwrap();
+        let bands: usize = (0..world.layout().unwrap().len())
+            .map(|b| DirectSum::with_bands(&world, t, Some(&[b])).unwrap().len())
+            .sum();
+        assert_eq!(all.len(), bands);
+    }
+}
