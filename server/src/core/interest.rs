@@ -17,7 +17,10 @@
 //! priority accumulator (Fiedler, "State synchronization"): every tick each ship in view
 //! adds its weight, [`weight`], to its priority (more for ships that are near, fast, or far
 //! from where the client last saw them dead-reckoned, and a lump for a ship that just came
-//! into view); the highest priorities are sent, and a ship sent starts again from zero.
+//! into view); the highest priorities are tried in turn, each sent if it still fits (no more
+//! tried than could fit at the least entry's [`ENTRY_BITS_MIN`] bits each, so a budget that
+//! skips a few dear ships may leave a few bits unused), and a ship sent starts again from
+//! zero. `tests::Plain` writes the choice out plainly, and the fast one is tested against it.
 //!
 //! **Staleness bound.** Let `n` be the ships in a client's view (its own excluded) and
 //! `m` = [`round_robin_ships`]`(bits, full_bits)` (at least that many go by age each tick: each
@@ -1057,6 +1060,156 @@ mod tests {
             interest.choose(&frame_of(k, &ships), Some(0), [0.0; 2], 1_000.0, budget, 100, costs);
         }
         assert_eq!(interest.staleness_max_ticks, 3);
+    }
+
+    /// The choice as the module's doc states it, written plainly (a map of tracks, whole
+    /// sorts, no batches, slices or shortcuts): the reference for the fast one.
+    #[derive(Default)]
+    struct Plain {
+        tracks: std::collections::BTreeMap<u32, Track>,
+        staleness_max_ticks: i64,
+    }
+
+    impl Plain {
+        /// The ids sent (own first, then the rest by id) and the ships in view.
+        fn choose(
+            &mut self,
+            frame: &Frame,
+            own: Option<u32>,
+            r: f64,
+            bits: usize,
+            full: usize,
+            cost: &dyn Fn(usize) -> usize,
+        ) -> (Vec<u32>, usize) {
+            let (k, ships) = (frame.k, frame.ships);
+            let own_index = own.and_then(|id| ships.iter().position(|s| s.id == id));
+            let centre = own_index.map_or([0.0; 2], |i| [ships[i].position[0], ships[i].position[1]]);
+            let d2 = |s: &ShipState| (s.position[0] - centre[0]).powi(2) + (s.position[1] - centre[1]).powi(2);
+            let mut view: Vec<usize> =
+                (0..ships.len()).filter(|&i| d2(&ships[i]) <= r * r && Some(ships[i].id) != own).collect();
+            view.sort_by_key(|&i| ships[i].id);
+            // New to the view, or back after a tick or more away: a fresh track.
+            let mut tracks = std::collections::BTreeMap::new();
+            for &i in &view {
+                let fresh = Track { priority: PRIORITY_NEW, rank: 2 * k + 1, seen: k, sent: None };
+                let mut t = self.tracks.get(&ships[i].id).copied().filter(|t| t.seen >= k - 1).unwrap_or(fresh);
+                t.seen = k;
+                tracks.insert(ships[i].id, t);
+            }
+            self.tracks = tracks;
+            let (mut used, mut out) = (0, Vec::new());
+            if let Some(i) = own_index {
+                if cost(i).min(full) <= bits {
+                    used += cost(i).min(full);
+                    out.push(ships[i].id);
+                }
+            }
+            for &i in &view {
+                let t = self.tracks.get_mut(&ships[i].id).unwrap();
+                let drift = t.sent.as_ref().map_or(0.0, |sent| drift(sent, &ships[i], frame.time_us));
+                t.priority += weight(d2(&ships[i]).sqrt(), r, frame.speed[i], drift);
+            }
+            // The m oldest, then by priority (ties by id) while an entry still fits, trying at
+            // most as many as could fit at the least entry's cost.
+            let m = round_robin_ships(bits, full).min(view.len());
+            let mut by_age = view.clone();
+            by_age.sort_by_key(|&i| (self.tracks[&ships[i].id].rank, ships[i].id));
+            let mut sent: Vec<usize> = by_age[..m].to_vec();
+            used += sent.iter().map(|&i| cost(i).min(full)).sum::<usize>();
+            let mut rest = by_age[m..].to_vec();
+            let priority = |i: usize| self.tracks[&ships[i].id].priority;
+            rest.sort_by(|&a, &b| priority(b).total_cmp(&priority(a)).then(ships[a].id.cmp(&ships[b].id)));
+            rest.truncate(bits.saturating_sub(used) / ENTRY_BITS_MIN + 1);
+            for &i in &rest {
+                if used + ENTRY_BITS_MIN > bits {
+                    break;
+                }
+                if used + cost(i).min(full) <= bits {
+                    used += cost(i).min(full);
+                    sent.push(i);
+                }
+            }
+            assert!(used <= bits.max(full));
+            for &i in &sent {
+                let t = self.tracks.get_mut(&ships[i].id).unwrap();
+                if t.rank % 2 == 0 {
+                    self.staleness_max_ticks = self.staleness_max_ticks.max(k - t.rank / 2);
+                }
+                *t = Track { priority: 0.0, rank: 2 * k, seen: k, sent: Some(Sent::of(&ships[i], frame.time_us)) };
+            }
+            let mut rest_ids: Vec<u32> = sent.iter().map(|&i| ships[i].id).collect();
+            rest_ids.sort_unstable();
+            out.extend(rest_ids);
+            (out, view.len())
+        }
+    }
+
+    /// The fast choice, counting all at once, in batches or by its rule, is the plain one,
+    /// tick after tick: 300 ships that sail, turn (so that the dead reckoning drifts) and
+    /// leave the view and come back; budgets that send the whole view, part of it, a few or
+    /// only the own ship; costs of 5 bits (the least) to more than a whole state; and an own
+    /// ship that is sometimes missing from the frame.
+    #[test]
+    fn the_choice_is_the_documented_rounds_written_plainly() {
+        use std::f64::consts::{PI, TAU};
+        let full = 120;
+        let (mut fast, mut plain) = ([Interest::default(), Interest::default(), Interest::default()], Plain::default());
+        let (mut whole, mut part, mut least) = (0, 0, 0);
+        for k in 1..=80i64 {
+            let t = k as f64 * 0.1;
+            let ships: Vec<ShipState> = (0..300u32)
+                .map(|i| {
+                    let (fi, lattice) = (f64::from(i), [f64::from(i % 20) * 90.0, f64::from(i / 20) * 90.0]);
+                    // Every 13th swings 1,500 m either way along x, in and out of view.
+                    let swing = if i % 13 == 0 { 1_500.0 * (t * 0.8 + fi).sin() } else { 0.0 };
+                    let v = [(fi * 0.7).cos() * f64::from(i % 9), (fi * 0.7).sin() * f64::from(i % 9)];
+                    // Every third turns (its reported velocity does not), so its drift grows.
+                    let bend = if i % 3 == 0 { 4.0 * (t * 0.5).sin() * f64::from(i % 4) } else { 0.0 };
+                    ShipState {
+                        position: [lattice[0] + v[0] * t + swing, lattice[1] + v[1] * t + bend, 0.0],
+                        velocity: [v[0] as f32, v[1] as f32, 0.0],
+                        heading: ((fi * 0.37 + t * 0.05 * f64::from(i % 3)).rem_euclid(TAU) - PI) as f32,
+                        ..ship(i * 3 + 2, 0.0, 0.0)
+                    }
+                })
+                .collect();
+            let frame = Frame::new(k, k as u64, k * 100_000, &ships, 2_000.0);
+            let own = if k % 17 == 0 { Some(9_999) } else { Some(62) };
+            // Every fifth tick every entry costs the least; else 5 to 134 bits by id and tick.
+            let cost = |i: usize| {
+                if k % 5 == 0 {
+                    ENTRY_BITS_MIN
+                } else {
+                    5 + ((u64::from(ships[i].id) * 2_654_435_761 + k as u64 * 40_503) % 130) as usize
+                }
+            };
+            let bits = [40_000, 3_000, 900, 245, 130, 61, 5 * 37, 8_000][(k % 8) as usize];
+            let (want, in_view) = plain.choose(&frame, own, 1_000.0, bits, full, &cost);
+            for (n, interest) in fast.iter_mut().enumerate() {
+                let count_all = [Some(true), Some(false), None][n];
+                let costs = |is: &[u32], out: &mut Vec<usize>| out.extend(is.iter().map(|&i| cost(i as usize)));
+                let mut got = interest.choose_counting(&frame, own, [0.0; 2], 1_000.0, bits, full, count_all, costs);
+                let own_first = own == Some(62) && got.first().map(|&i| ships[i].id) == Some(62);
+                let mut ids: Vec<u32> = got.drain(..).map(|i| ships[i].id).collect();
+                if own_first {
+                    ids[1..].sort_unstable();
+                } else {
+                    ids.sort_unstable();
+                }
+                assert_eq!(ids, want, "tick {k}, counting {count_all:?}: {bits} bits");
+                assert_eq!(
+                    (interest.in_view, interest.staleness_max_ticks),
+                    (in_view, plain.staleness_max_ticks),
+                    "tick {k}, counting {count_all:?}"
+                );
+            }
+            let others = want.len() - usize::from(own == Some(62) && want.first() == Some(&62));
+            whole += usize::from(others == in_view);
+            part += usize::from(others > 0 && others < in_view);
+            least += usize::from(k % 5 == 0 && others > 0 && others < in_view);
+        }
+        assert!(whole >= 5 && part >= 40 && least >= 8, "whole {whole}, part {part}, least-cost parts {least}");
+        assert!(plain.staleness_max_ticks > 2, "{}", plain.staleness_max_ticks);
     }
 
     /// Every choice fits its budget, sends its own ship first, and at least `m` by age.
