@@ -979,7 +979,8 @@ mod tests {
         assert!(close(drift(&wrapped, &at(105.0, -52.5, -3.1), 3_500_000), turned));
     }
 
-    /// A tick's budget is the floor of its share, never less than a microsecond's tick's.
+    /// A tick's budget is the floor of its share; a tick of zero or less counts as one
+    /// microsecond.
     #[test]
     fn a_ticks_budget_is_the_floor_of_its_share() {
         let r = Replication { view_radius_m: 2_000.0, budget_bytes_per_s: 1_000_000 };
@@ -1013,6 +1014,14 @@ mod tests {
         found.sort_unstable();
         // Rows from -950 on, 65 of them: none reach the ships at 0 m and up.
         assert!(found.is_empty(), "{found:?}");
+        // Cells of 10 m: a query of 4 m around (15, 15) touches cells 1 of each axis only.
+        let grid: Vec<[f64; 2]> = (0..30).flat_map(|i| (0..30).map(move |j| [f64::from(i), f64::from(j)])).collect();
+        let tens = SpatialIndex::build(10.0, grid.iter().copied());
+        let mut seen = Vec::new();
+        tens.near([15.0, 15.0], 4.0, |i| seen.push(grid[i]));
+        seen.sort_by(|a, b| a.partial_cmp(b).unwrap());
+        let want: Vec<[f64; 2]> = (10..20).flat_map(|i| (10..20).map(move |j| [f64::from(i), f64::from(j)])).collect();
+        assert_eq!(seen, want, "the 100 ships of cell (1, 1)");
         // Rows -3 to 63 asked for, -3 to 61 visited (65 rows): ships 0 to 61.
         index.near([0.5, 30.5], 33.0, |i| found.push(i));
         found.sort_unstable();
@@ -1060,6 +1069,11 @@ mod tests {
             interest.choose(&frame_of(k, &ships), Some(0), [0.0; 2], 1_000.0, budget, 100, costs);
         }
         assert_eq!(interest.staleness_max_ticks, 3);
+        // A client whose choice skipped a tick (it was sent nothing at tick 9): at tick 10
+        // every ship is new to its view again, though none left it.
+        interest.choose(&frame_of(10, &ships), Some(0), [0.0; 2], 1_000.0, 100, 100, costs);
+        let again = track(&interest, 1).unwrap();
+        assert_eq!((again.rank, again.priority), (2 * 10 + 1, PRIORITY_NEW + w(100.0)));
     }
 
     /// The choice as the module's doc states it, written plainly (a map of tracks, whole
@@ -1163,7 +1177,8 @@ mod tests {
                     // Every 13th swings 1,500 m either way along x, in and out of view.
                     let swing = if i % 13 == 0 { 1_500.0 * (t * 0.8 + fi).sin() } else { 0.0 };
                     let v = [(fi * 0.7).cos() * f64::from(i % 9), (fi * 0.7).sin() * f64::from(i % 9)];
-                    // Every third turns (its reported velocity does not), so its drift grows.
+                    // Every third strays off its reported course, and two in three turn: both
+                    // drift from what the client dead-reckons.
                     let bend = if i % 3 == 0 { 4.0 * (t * 0.5).sin() * f64::from(i % 4) } else { 0.0 };
                     ShipState {
                         position: [lattice[0] + v[0] * t + swing, lattice[1] + v[1] * t + bend, 0.0],
