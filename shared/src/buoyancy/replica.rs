@@ -108,7 +108,9 @@ mod tests {
         let sea = Swell::deep_water(1.0, 90.0, 0.4, 3.0);
         let state = SailState { x: 10.0, y: -20.0, heading: 0.5, speed: 3.0 };
         let orders = ShipInput { helm: 7.0, sail: 0.8 };
-        let wind = Wind { speed: 12.0, dir: 1.0 };
+        // Blowing towards 0.3 rad: from 0.3 + pi, 2.8 rad off the heading (a wind from 0.3 pi
+        // would be 0.44 rad off; one from 1 + pi and one from pi are mirror images, alike).
+        let wind = Wind { speed: 12.0, dir: 0.3 };
         let t0 = 5_000_000;
         let mut r = Replica::new(test_class(), state, orders, t0, &sea).unwrap();
         assert_eq!(r.orders, ShipInput { helm: 1.0, sail: 0.8 }, "clamped");
@@ -117,7 +119,7 @@ mod tests {
         assert_eq!(*r.pose(), at_rest, "at rest on its target");
 
         let mut want = state;
-        sailing::step(&mut want, &r.ship.sail_params, r.orders, 12.0, 1.0 + PI, 0.25);
+        sailing::step(&mut want, &r.ship.sail_params, r.orders, 12.0, 0.3 + PI, 0.25);
         let mut spring = r.ship.spring;
         r.advance(t0 + 250_000, None, wind, &sea);
         assert_eq!(r.ship.sail, want);
