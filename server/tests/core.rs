@@ -26,13 +26,19 @@ fn run_until(net: &mut Net, max_ms: i64, what: &str, mut f: impl FnMut(&Net) -> 
     }
 }
 
-/// A 2 x 1 grid with one player who sails straight east across the boundary.
-fn sailing_east(seed: u64) -> (Net, usize) {
-    let mut net = Net::new(2, seed);
+/// A grid of `cells` x 1 after half a second, with one player joined on cell 0 at `join`'s
+/// `(helm, sail)` and welcomed.
+fn welcomed(cells: u32, seed: u64, helm: f32, sail: f32) -> (Net, usize) {
+    let mut net = Net::new(cells, seed);
     net.run_ms(500);
-    let p = net.join(0, 0.0, 1.0);
+    let p = net.join(0, helm, sail);
     run_until(&mut net, 2_000, "welcome", |n| n.players[p].ship.is_some());
     (net, p)
+}
+
+/// A 2 x 1 grid with one player who sails straight east across the boundary.
+fn sailing_east(seed: u64) -> (Net, usize) {
+    welcomed(2, seed, 0.0, 1.0)
 }
 
 fn ship(net: &Net, p: usize) -> u32 {
@@ -172,10 +178,7 @@ fn a_dead_neighbour_does_not_stop_handoffs_to_a_live_one() {
 
 #[test]
 fn a_cell_killed_restores_its_ships_and_players_resume() {
-    let mut net = Net::new(2, 8);
-    net.run_ms(500);
-    let p = net.join(0, 0.3, 1.0);
-    run_until(&mut net, 2_000, "welcome", |n| n.players[p].ship.is_some());
+    let (mut net, p) = welcomed(2, 8, 0.3, 1.0);
     net.run_ms(3_000);
     let s = ship(&net, p);
     net.crash(0);
@@ -451,10 +454,7 @@ fn a_scene_ship_that_crosses_is_not_kept_for_a_player() {
 /// out of the world and the store.
 #[test]
 fn a_restored_ship_whose_player_does_not_come_back_is_removed_after_the_grace() {
-    let mut net = Net::new(1, 16);
-    net.run_ms(500);
-    let p = net.join(0, 0.3, 1.0);
-    run_until(&mut net, 2_000, "welcome", |n| n.players[p].ship.is_some());
+    let (mut net, p) = welcomed(1, 16, 0.3, 1.0);
     net.run_ms(6_000);
     let s = ship(&net, p);
     net.crash(0);
@@ -479,10 +479,7 @@ struct ByHand {
 
 impl ByHand {
     fn new(seed: u64) -> ByHand {
-        let mut net = Net::new(2, seed);
-        net.run_ms(500);
-        let p = net.join(0, 0.0, 0.0);
-        run_until(&mut net, 2_000, "welcome", |n| n.players[p].ship.is_some());
+        let (mut net, p) = welcomed(2, seed, 0.0, 0.0);
         net.run_ms(1_000);
         let s = ship(&net, p);
         let ships = net.nodes[0].core.as_ref().expect("cell 0").sim().ships();
@@ -764,10 +761,7 @@ fn a_destination_forgets_a_sources_transfers_once_they_are_resolved() {
 /// it), takes its ship back, and drops the oldest finished entry, and only that one.
 #[test]
 fn a_restarted_cell_keeps_its_log_of_finished_transfers_at_its_bound() {
-    let mut net = Net::new(2, 22);
-    net.run_ms(500);
-    let p = net.join(0, 0.0, 0.0);
-    run_until(&mut net, 2_000, "welcome", |n| n.players[p].ship.is_some());
+    let (mut net, p) = welcomed(2, 22, 0.0, 0.0);
     net.run_ms(1_000);
     let s = ship(&net, p);
     net.crash(0);
@@ -854,10 +848,7 @@ fn a_cell_places_a_scene_of_more_ships_than_a_lease_block() {
 /// an offer unanswered for `OFFER_TIMEOUT_US` from its commit is asked about at that instant.
 #[test]
 fn a_sources_questions_follow_its_link_and_its_deadlines() {
-    let mut net = Net::new(3, 27);
-    net.run_ms(500);
-    let p = net.join(0, 0.0, 0.0);
-    run_until(&mut net, 2_000, "welcome", |n| n.players[p].ship.is_some());
+    let (mut net, p) = welcomed(3, 27, 0.0, 0.0);
     net.run_ms(1_000);
     let s = ship(&net, p);
     net.crash(0);
