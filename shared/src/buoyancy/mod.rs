@@ -194,4 +194,66 @@ mod tests {
         assert!(ship.sail.x.hypot(ship.sail.y) > 100.0, "never got under way: {:?}", ship.sail);
         assert!(Ship::new(ShipClass { beam_m: -3.0, ..test_class() }, 0.0, 0.0, 0.0).is_err(), "bad class accepted");
     }
+
+    /// Ships sail in the wind of the world's first spectrum (the wind sea), not the swell's,
+    /// and in a calm where the world has no spectrum.
+    #[test]
+    fn the_wind_is_the_first_spectrums() {
+        let spectrum = |u: f64, dir: f64| crate::sea::spectrum::Jonswap {
+            label: String::new(),
+            wind_speed_mps: u,
+            wind_dir_rad: dir,
+            fetch_m: 50_000.0,
+            gamma: 3.3,
+            amplitude: 1.0,
+            lowpass_k: None,
+            spreading: Default::default(),
+        };
+        let mut world = crate::WorldParams {
+            seed: 1,
+            depth_m: None,
+            choppiness: 1.0,
+            spectra: vec![spectrum(9.0, 0.7), spectrum(14.0, -2.0)],
+            bands: Default::default(),
+        };
+        assert_eq!(Wind::of_world(&world), Wind { speed: 9.0, dir: 0.7 });
+        world.spectra.clear();
+        assert_eq!(Wind::of_world(&world), Wind { speed: 0.0, dir: 0.0 });
+    }
+
+    /// `Ship::sail` is `sailing::step` in the wind as the sail model takes it, the direction
+    /// it blows from (`dir + pi`): a ship running before the wind at dir 0 gathers way that
+    /// one heading into it would not. A `dt` that is zero, negative or not finite is refused
+    /// and changes nothing.
+    #[test]
+    fn sailing_takes_the_wind_from_where_it_blows_and_refuses_a_bad_dt() {
+        let input = ShipInput { helm: 0.1, sail: 1.0 };
+        for dir in [0.0, 0.3, 2.0, -2.5] {
+            for heading in [0.0, 0.3, 1.5, -2.0, 3.1] {
+                let wind = Wind { speed: 11.0, dir };
+                let mut ship = Ship::new(test_class(), 3.0, -4.0, heading).expect("valid class");
+                let mut want = ship.sail;
+                for _ in 0..20 {
+                    assert!(ship.sail(0.5, input, wind), "a dt of 0.5 s refused");
+                    sailing::step(&mut want, &ship.sail_params, input, 11.0, dir + std::f64::consts::PI, 0.5);
+                }
+                let s = ship.sail;
+                let err = (s.x - want.x).abs().max((s.y - want.y).abs()).max((s.speed - want.speed).abs());
+                assert!(err < 1e-9, "wind {dir} heading {heading}: {s:?} against {want:?}");
+            }
+        }
+        let [downwind, upwind] = [0.0, std::f64::consts::PI].map(|heading| {
+            let mut ship = Ship::new(test_class(), 0.0, 0.0, heading).expect("valid class");
+            (0..20)
+                .for_each(|_| _ = ship.sail(0.5, ShipInput { helm: 0.0, sail: 1.0 }, Wind { speed: 11.0, dir: 0.0 }));
+            ship.sail.speed
+        });
+        assert!(downwind > 1.0 && downwind > upwind + 1.0, "running {downwind} m/s, head to wind {upwind} m/s");
+        let mut ship = Ship::new(test_class(), 3.0, -4.0, 0.5).expect("valid class");
+        let before = ship.clone();
+        for dt in [0.0, -0.5, f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
+            assert!(!ship.sail(dt, input, Wind { speed: 11.0, dir: 0.5 }), "dt {dt} accepted");
+            assert_eq!(ship, before, "dt {dt} changed the ship");
+        }
+    }
 }

@@ -213,4 +213,37 @@ mod tests {
             .sum();
         assert_eq!(all.len(), bands);
     }
+
+    /// Every lattice mode with energy at `k` or at `-k` is a component, also where only one
+    /// of the pair has any: a swell of cos-2s exponent 2,000 has none against its direction
+    /// (`cos(theta/2)^4000` underflows), so each of its components has one side zero. A calm
+    /// world has no component, and its sum is empty.
+    #[test]
+    fn every_mode_with_energy_on_either_side_is_a_component() {
+        let mut world = test_world();
+        world.bands.n = crate::sea::bands::BandSizes::All(32);
+        world.spectra[0].spreading = crate::sea::spreading::Spreading::Cos2s { s: 2000.0, swell: 0.0 };
+        let t = WorldTime::from_secs_f64(40.0).unwrap();
+        let mut one_sided = 0;
+        for spec in world.layout().unwrap() {
+            let energies = ModeEnergies::new(&world, &spec);
+            let h = (spec.n / 2) as i32;
+            let (mut want, mut pairs) = (0, 0);
+            for n in -h..h {
+                for m in -h..h {
+                    let (e, en) = (energies.energy(m, n), energies.energy(-m, -n));
+                    want += usize::from(e > 0.0 || en > 0.0);
+                    pairs += usize::from(e > 0.0 && en > 0.0);
+                }
+            }
+            one_sided += want - pairs;
+            let sum = DirectSum::with_bands(&world, t, Some(&[spec.index])).unwrap();
+            assert_eq!(sum.len(), want, "band {}: {} components, {want} modes with energy", spec.index, sum.len());
+            assert_eq!(sum.is_empty(), want == 0);
+        }
+        assert!(one_sided > 10, "only {one_sided} modes with energy on one side");
+        world.spectra.clear();
+        let calm = DirectSum::new(&world, t).unwrap();
+        assert_eq!((calm.is_empty(), calm.len(), calm.variance()), (true, 0, 0.0));
+    }
 }

@@ -80,6 +80,12 @@ fn kelvin_wake_angle_and_wavelength() {
     assert!(rel < 0.0016, "wavelength allowed 0.16% of {ew:.4}, got {:.4} ({:.3}%)", w.value, 100.0 * rel);
     // 50 wavelengths at 4 m/s in 4 s steps.
     assert_eq!(r.steps_run, (50.0 * ew / 4.0 / 4.0).ceil() as u64, "steps run");
+    // The figures README "eWave" quotes, to the digits it gives. The run is deterministic,
+    // so a change to the solver or the measures that moves them must change the docs too:
+    // the measure with a one-column window in place of one wavelength reads 19.36 degrees,
+    // one of 1.75 wavelengths 18.89, and both pass the bounds against theory above.
+    assert!((a.value - 19.12).abs() < 0.005, "README quotes a half-angle of 19.12 degrees, measured {:.4}", a.value);
+    assert!((w.value - 10.240).abs() < 0.0005, "README quotes a wavelength of 10.240 m, measured {:.5}", w.value);
 }
 
 /// A synthetic wake with a wedge of known half-angle, on the Kelvin scenario's
@@ -90,7 +96,21 @@ fn kelvin_wake_angle_and_wavelength() {
 /// inside the wedge for the transverse waves and an amplitude decaying as
 /// `X^(-1/3)`.
 fn synthetic_wedge(n: usize, dx: f64, src: [f64; 2], lambda: f64, carrier: [f64; 2], half_angle_deg: f64) -> Vec<f64> {
-    let (k0, t) = (2.0 * PI / carrier[0], half_angle_deg.to_radians().tan());
+    synthetic_wedge_sides(n, dx, src, lambda, carrier, [half_angle_deg; 2])
+}
+
+/// [`synthetic_wedge`] with its own half-angle on each side: `[north, south]` of the
+/// track, north being `+y`.
+fn synthetic_wedge_sides(
+    n: usize,
+    dx: f64,
+    src: [f64; 2],
+    lambda: f64,
+    carrier: [f64; 2],
+    half_angle_deg: [f64; 2],
+) -> Vec<f64> {
+    let k0 = 2.0 * PI / carrier[0];
+    let slope = half_angle_deg.map(|a| a.to_radians().tan());
     let mut h = vec![0.0; n * n];
     for j in 0..n {
         for i in 0..n {
@@ -98,7 +118,9 @@ fn synthetic_wedge(n: usize, dx: f64, src: [f64; 2], lambda: f64, carrier: [f64;
             if big_x <= 0.0 {
                 continue;
             }
-            let y = (j as f64 * dx - src[1]).abs();
+            let y_track = j as f64 * dx - src[1];
+            let t = if y_track >= 0.0 { slope[0] } else { slope[1] };
+            let y = y_track.abs();
             let width = 0.5 * lambda * (big_x / lambda).cbrt();
             let ridge = (-(y - big_x * t).powi(2) / (2.0 * width * width)).exp();
             let inside = if y < big_x * t { 0.3 } else { 0.0 };
@@ -119,8 +141,8 @@ fn kelvin_layout() -> (usize, f64, f64, [f64; 2]) {
 
 /// The half-angle measure finds wedges of 15, 19.47 and 25 degrees on synthetic
 /// fields laid out as the Kelvin scenario's (ridge 10..30 wavelengths behind),
-/// whatever the carrier's phase against the grid. Measured: within 0.005
-/// degrees at phase 0; a sweep of phases (0 to pi in steps of pi/32, and 0.36
+/// whatever the carrier's phase against the grid. Measured: within 0.0052
+/// degrees at phases 0, 1.3 and 2.9 (allowed 0.01); a sweep of phases (0 to pi in steps of pi/32, and 0.36
 /// to 0.44 in steps of 0.002) found the worst at 0.40 rad, where two samples
 /// of the one-wavelength window tie and the chosen cross-section flips: 0.072,
 /// 0.092 and 0.122 degrees for 15, 19.47 and 25 degrees. Allowed 0.25 degrees,
@@ -136,11 +158,34 @@ fn wake_angle_measure_finds_synthetic_wedges() {
             let (got, samples) = wake_half_angle(&h, n, dx, src, lambda, [10.0 * lambda, 30.0 * lambda]);
             println!("wedge {angle:.3} deg, phase {phase}: measured {got:.4} deg from {samples} ridge points");
             assert_eq!(samples, 2 * 161, "one ridge point a side per cross-section");
-            assert!((got - angle).abs() < 0.25, "wedge of {angle:.3} degrees (phase {phase}) measured {got:.4}");
+            let allowed = if phase == 0.4 { 0.25 } else { 0.01 };
+            assert!((got - angle).abs() < allowed, "wedge of {angle:.3} degrees (phase {phase}) measured {got:.4}");
             worst = worst.max((got - angle).abs());
         }
     }
     println!("worst error {worst:.4} deg");
+}
+
+/// The half-angle measure reads both sides of the track: a wedge of 15 degrees to the north
+/// and 25 to the south has one least-squares slope, the mean of the two sides' tangents
+/// (20.16 degrees). Measured: within 0.005 degrees at phases 0, 1.3 and 2.9 and 0.099 at
+/// 0.4, the phase of the tie; allowed 0.2 degrees at 0.4 and 0.01 elsewhere. Read from
+/// one side only, it would find 15 or 25 degrees.
+#[test]
+fn wake_angle_measure_reads_both_sides_of_the_track() {
+    let (n, dx, lambda, src) = kelvin_layout();
+    let sides = [15.0f64, 25.0];
+    let want = (0.5 * (sides[0].to_radians().tan() + sides[1].to_radians().tan())).atan().to_degrees();
+    for (phase, allowed) in [(0.0, 0.01), (0.4, 0.2), (1.3, 0.01), (2.9, 0.01)] {
+        let h = synthetic_wedge_sides(n, dx, src, lambda, [lambda, phase], sides);
+        let (got, samples) = wake_half_angle(&h, n, dx, src, lambda, [10.0 * lambda, 30.0 * lambda]);
+        println!("wedge 15 and 25 deg, phase {phase}: measured {got:.4} deg (want {want:.4})");
+        assert_eq!(samples, 2 * 161, "one ridge point a side per cross-section");
+        assert!(
+            (got - want).abs() < allowed,
+            "wedge of 15 and 25 degrees (phase {phase}) measured {got:.4}, want {want:.4}"
+        );
+    }
 }
 
 /// The wavelength measure finds carriers off the grid's 8 cells a wavelength,
