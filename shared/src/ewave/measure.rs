@@ -142,11 +142,20 @@ mod tests {
         let wl = row_wavelength(&h, n, dx, 5, 0, n - 1);
         // Linear interpolation of a sine sampled 14.6 times a wavelength: well under 1%.
         assert!((wl / lambda - 1.0).abs() < 2e-3, "{wl}");
-        assert!(row_wavelength(&h, n, dx, 5, 0, 9).is_nan(), "two crossings in 4.5 m");
+        assert!(row_wavelength(&h, n, dx, 5, 0, 9).is_nan(), "one crossing in 4.5 m");
+        // Crossings at 3.30, 6.95 and 10.60 m: two up to 7 m give none, three up to 11 m do.
+        assert!(row_wavelength(&h, n, dx, 5, 0, 14).is_nan(), "two crossings in 7 m");
+        let three = row_wavelength(&h, n, dx, 5, 0, 22);
+        assert!((three / lambda - 1.0).abs() < 2e-3, "three crossings in 11 m: {three}");
         assert!(row_wavelength(&h, n, dx, 4, 0, n - 1).is_nan(), "a flat row");
         // A square wave, crossings exactly at the samples' midpoints.
         let sq: Vec<f64> = (0..n * n).map(|i| if (i % n) / 4 % 2 == 0 { 1.0 } else { -1.0 }).collect();
         let wl = row_wavelength(&sq, n, dx, 0, 0, n - 1);
         assert!((wl - 8.0 * dx).abs() < 1e-12, "{wl}");
+        // Zeros on the samples themselves (0, 1, 0, -1, ...): each is one crossing, counted
+        // once, whichever way the row goes through it.
+        let tri: Vec<f64> = (0..n * n).map(|i| [0.0, 1.0, 0.0, -1.0][i % 4]).collect();
+        let wl = row_wavelength(&tri, n, dx, 0, 0, n - 1);
+        assert!((wl - 4.0 * dx).abs() < 1e-12, "{wl}");
     }
 }

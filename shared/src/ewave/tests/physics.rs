@@ -139,20 +139,22 @@ fn kelvin_layout() -> (usize, f64, f64, [f64; 2]) {
     (n, dx, lambda, [56.0 * lambda, (n / 2) as f64 * dx])
 }
 
-/// The half-angle measure finds wedges of 15, 19.47 and 25 degrees on synthetic
+/// The half-angle measure finds wedges of 15, 19.47, 25 and 35 degrees on synthetic
 /// fields laid out as the Kelvin scenario's (ridge 10..30 wavelengths behind),
-/// whatever the carrier's phase against the grid. Measured: within 0.0052
-/// degrees at phases 0, 1.3 and 2.9 (allowed 0.01); a sweep of phases (0 to pi in steps of pi/32, and 0.36
-/// to 0.44 in steps of 0.002) found the worst at 0.40 rad, where two samples
-/// of the one-wavelength window tie and the chosen cross-section flips: 0.072,
-/// 0.092 and 0.122 degrees for 15, 19.47 and 25 degrees. Allowed 0.25 degrees,
-/// about twice that, and still below the 0.35 degrees by which the real wake's
-/// measure falls short of theory.
+/// whatever the carrier's phase against the grid. The 35-degree ridge lies 168
+/// cells off the track at its far end, past a quarter of the grid: the search
+/// runs to the grid's half. Measured: within 0.0062 degrees at phases 0, 1.3
+/// and 2.9 (allowed 0.01); a sweep of phases (0 to pi in steps of pi/32, and
+/// 0.36 to 0.44 in steps of 0.002) found the worst at 0.40 rad, where two
+/// samples of the one-wavelength window tie and the chosen cross-section flips:
+/// 0.072, 0.092 and 0.122 degrees for 15, 19.47 and 25 degrees (0.18 for 35).
+/// Allowed 0.25 degrees, about twice that for the Kelvin wedge, and still below
+/// the 0.35 degrees by which the real wake's measure falls short of theory.
 #[test]
 fn wake_angle_measure_finds_synthetic_wedges() {
     let (n, dx, lambda, src) = kelvin_layout();
     let mut worst = 0.0f64;
-    for angle in [15.0, (1.0f64 / 3.0).asin().to_degrees(), 25.0] {
+    for angle in [15.0, (1.0f64 / 3.0).asin().to_degrees(), 25.0, 35.0] {
         for phase in [0.0, 0.4, 1.3, 2.9] {
             let h = synthetic_wedge(n, dx, src, lambda, [lambda, phase], angle);
             let (got, samples) = wake_half_angle(&h, n, dx, src, lambda, [10.0 * lambda, 30.0 * lambda]);
@@ -164,6 +166,10 @@ fn wake_angle_measure_finds_synthetic_wedges() {
         }
     }
     println!("worst error {worst:.4} deg");
+    // A calm sea has no ridge: each side's first row off the track is its maximum (a tie
+    // with no curvature to refine), so the measure reads 0 degrees (to rounding), not NaN.
+    let calm = wake_half_angle(&vec![0.0; n * n], n, dx, src, lambda, [10.0 * lambda, 30.0 * lambda]);
+    assert!(calm.0.abs() < 1e-12 && calm.1 == 2 * 161, "a calm sea: {calm:?}");
 }
 
 /// The half-angle measure reads both sides of the track: a wedge of 15 degrees to the north
@@ -335,5 +341,44 @@ fn an_oblique_wave_displaces_along_its_direction() {
         let (ex, ey) = (along * k[0], along * k[1]);
         let (gx, gy) = (s.displacement_x()[c], s.displacement_y()[c]);
         assert!((gx - ex).abs() < 1e-12 && (gy - ey).abs() < 1e-12, "cell {c}: ({gx}, {gy}) against ({ex}, {ey})");
+    }
+}
+
+/// A hull held still settles into a depression of depth `strength` (the doc of
+/// `HullSource`): the hydrostatic answer, `h = -strength` times the pressure's Gaussian, less
+/// the domain's mean of it (the `k = 0` mode is not evolved), once its strength is ramped up
+/// over 60 s (the slowest mode's period is 6.4 s) and held, on a 64 m grid of 0.5 m cells
+/// with a 16 m absorbing border for what the ramp radiates. Measured: the centre within
+/// 0.0058 m of it in the 20 s after the ramp, and within 0.0004 m in the last 5 s, one
+/// sigma along the length and across the beam within 0.00016 m at the end (of a 0.5 m head);
+/// allowed about twice those.
+#[test]
+fn a_hull_held_still_settles_into_its_depression() {
+    let (n, dx) = (128, 0.5);
+    let mut cfg = EwaveConfig::new(n, dx);
+    cfg.damping = DampingConfig { width_cells: 32, sigma_max: 1.0 };
+    let mut s = EwaveSolver::new(cfg, [0, 0]).unwrap();
+    let (strength, ramp) = (0.5, 60.0);
+    let mut hull = crate::ewave::HullSource::new([32.0, 32.0], [0.0, 0.0], 16.0, 8.0, 0.0);
+    hull.strength_rate = strength / ramp;
+    s.add_hull(hull).unwrap();
+    while s.time() < ramp - 1e-9 {
+        s.step(2.0).unwrap();
+    }
+    let hl = &mut s.hulls_mut()[0];
+    (hl.strength, hl.strength_rate) = (strength, 0.0);
+    // sigma 4 m along the length, 2 m across the beam; the shape's mean over the 64 m domain.
+    let mean = strength * 2.0 * PI * 4.0 * 2.0 / (n as f64 * dx).powi(2);
+    let want = |shape: f64| -strength * shape + mean;
+    for k in 1..=20 {
+        s.step(1.0).unwrap();
+        let err = (s.height()[64 * n + 64] - want(1.0)).abs();
+        let allowed = if k > 15 { 0.001 } else { 0.012 };
+        assert!(err < allowed, "{} s: the centre {err:.5} m off the hydrostatic depression", s.time());
+    }
+    let (along, across) = (s.height()[64 * n + 72], s.height()[68 * n + 64]);
+    for (h, name) in [(along, "one sigma along"), (across, "one sigma across")] {
+        let err = (h - want((-0.5f64).exp())).abs();
+        assert!(err < 0.0003, "{name}: {h:.5} m, {err:.5} off");
     }
 }

@@ -183,6 +183,9 @@ fn npy_round_trip_header() {
     let header = std::str::from_utf8(&bytes[10..10 + hlen]).unwrap();
     assert!(header.contains("'descr': '<f4'") && header.contains("'fortran_order': False"), "{header}");
     assert!(header.contains("'shape': (3, 5)") && header.ends_with('\n'), "{header}");
+    // Padded to the next multiple of 64 and no further: fewer than 64 spaces.
+    let spaces = header.trim_end_matches('\n').len() - header.trim_end().len();
+    assert!(header.trim_end().ends_with('}') && spaces < 64, "{spaces} spaces of padding");
     assert_eq!(bytes.len(), 10 + hlen + rows * cols * 4, "file size");
     let v = f32::from_le_bytes(bytes[10 + hlen + 4 * 7..10 + hlen + 4 * 8].try_into().unwrap());
     assert_eq!(v, 3.5, "element 7");
