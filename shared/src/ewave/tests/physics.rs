@@ -214,7 +214,8 @@ fn wake_wavelength_measure_finds_synthetic_carriers() {
 }
 
 /// The explosion ring's energy-weighted radius grows at the energy-weighted
-/// group velocity of the injected spectrum, within 3%.
+/// group velocity of the injected spectrum, within 3% (measured 1.56%), and the
+/// run ends where the scenario's doc says.
 #[test]
 fn explosion_ring_moves_at_group_velocity() {
     let r = explosion_scenario(256);
@@ -232,6 +233,11 @@ fn explosion_ring_moves_at_group_velocity() {
     );
     assert!(rel < 0.03, "allowed 3%, got {:.2}%", 100.0 * rel);
     assert_eq!(r.height.len(), 256 * 256, "height field size");
+    // Run until the ring's radius is a quarter of the 256 m domain (the scenario's doc), and
+    // the figures README "eWave" quotes, to its digits (the run is deterministic).
+    assert!((rr.expected.unwrap() - 64.0).abs() < 1e-9, "ran to a predicted radius of {} m", rr.expected.unwrap());
+    assert!((sp.value - 3.73).abs() < 0.005, "README quotes a ring speed of 3.73 m/s, measured {:.4}", sp.value);
+    assert!((e - 3.79).abs() < 0.005, "README quotes a group-velocity prediction of 3.79 m/s, computed {e:.4}");
 }
 
 /// Foam appears on steep choppy crests and then decays as exp(-dt/tau).
