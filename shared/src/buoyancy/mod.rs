@@ -199,23 +199,11 @@ mod tests {
     /// and in a calm where the world has no spectrum.
     #[test]
     fn the_wind_is_the_first_spectrums() {
-        let spectrum = |u: f64, dir: f64| crate::sea::spectrum::Jonswap {
-            label: String::new(),
-            wind_speed_mps: u,
-            wind_dir_rad: dir,
-            fetch_m: 50_000.0,
-            gamma: 3.3,
-            amplitude: 1.0,
-            lowpass_k: None,
-            spreading: Default::default(),
-        };
-        let mut world = crate::WorldParams {
-            seed: 1,
-            depth_m: None,
-            choppiness: 1.0,
-            spectra: vec![spectrum(9.0, 0.7), spectrum(14.0, -2.0)],
-            bands: Default::default(),
-        };
+        let mut world = crate::sea::cascade::tests::test_world();
+        let mut swell = world.spectra[0].clone();
+        (world.spectra[0].wind_speed_mps, world.spectra[0].wind_dir_rad) = (9.0, 0.7);
+        (swell.wind_speed_mps, swell.wind_dir_rad) = (14.0, -2.0);
+        world.spectra.push(swell);
         assert_eq!(Wind::of_world(&world), Wind { speed: 9.0, dir: 0.7 });
         world.spectra.clear();
         assert_eq!(Wind::of_world(&world), Wind { speed: 0.0, dir: 0.0 });
